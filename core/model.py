@@ -1,0 +1,271 @@
+"""The paper's 9-DoF vehicle body model (Section II), the one physics model of nearlimits.
+
+The envelope sampler, the closed-loop plant and the dashboard all integrate these equations; the
+planners' simplified models (``core.planners``) are separate on purpose.
+
+State layout (a flat array, last axis of length 14, SI units, radians)::
+
+    0 X          ground-frame CoM position, m
+    1 Y          ground-frame CoM position, m
+    2 psi        yaw angle, rad (CCW positive, seen from above)
+    3 vx         body-frame longitudinal CoM velocity V_x, m/s
+    4 vy         body-frame lateral CoM velocity V_y, m/s (positive to the left)
+    5 yaw_rate   psi_dot, rad/s
+    6 roll       theta, rad (positive: right side down, i.e. right-handed about x forward)
+    7 roll_rate  theta_dot, rad/s
+    8 pitch      phi, rad (positive: nose down, right-handed about y left)
+    9 pitch_rate phi_dot, rad/s
+    10-13 omega  wheel spin rates FL, FR, RL, RR, rad/s (positive rolling forward)
+
+Control u = (T_f, T_r, delta): torque on each front wheel and on each rear wheel (N m, signed as
+in the paper: positive drives, negative brakes) and the front steering angle (rad, positive left).
+
+Modelling choices the paper leaves open (each documented where it is made):
+- Brakes: a negative torque is a brake, a friction torque that opposes the wheel's rotation and
+  saturates at |T| (regularised over |omega| < 1 rad/s); it stops a wheel but never spins it
+  backwards, unlike the paper's literal signed torque.
+- Slip ratio: the Magic Formula's kappa = (r_w omega - V_xw) / |V_xw| (the definition the
+  coefficient set was identified with), not the paper's eq. (4) disjunction.
+- Wheel-spin stiffness grows as 1/V: :func:`step` sub-divides the 1 ms step so that every RK4
+  sub-step stays inside the stability region (see :func:`substeps_for_speed`).
+- Below ``V_STOP_MPS`` the state is frozen (the model is singular at standstill) and flagged.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._errors import StateError
+from .tire import magic_formula_forces
+from .vehicle import GRAVITY_MPS2, VehicleParams
+
+STATE_NAMES = (
+    "X", "Y", "psi", "vx", "vy", "yaw_rate", "roll", "roll_rate", "pitch", "pitch_rate",
+    "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+)
+"""Names of the 14 state components, in order."""
+STATE_SIZE = len(STATE_NAMES)
+WHEEL_NAMES = ("FL", "FR", "RL", "RR")
+CONTROL_NAMES = ("torque_front_nm", "torque_rear_nm", "steer_rad")
+
+IX, IY, IPSI, IVX, IVY, IYAW, IROLL, IROLLD, IPITCH, IPITCHD = range(10)
+IOMEGA = slice(10, 14)
+
+V_MIN_MPS = 0.5
+"""Slowest initial longitudinal speed the model accepts, m/s."""
+V_STOP_MPS = 0.3
+"""Below this longitudinal speed a rollout freezes (standstill is outside the model), m/s."""
+_OMEGA_BRAKE_RAD_S = 1.0
+"""Brake and rolling-resistance torques are regularised over |omega| below this, rad/s."""
+_V_EPS_MPS = 0.1
+"""Guard on the slip-ratio and slip-angle denominators, m/s (the state never gets that slow)."""
+_RK4_STABLE = 2.5
+"""Largest |lambda| dt per RK4 sub-step used (the real-axis stability limit is 2.785)."""
+
+
+def _wheel_geometry(vehicle: VehicleParams):
+    lf, lr, lw = vehicle.lf_m, vehicle.lr_m, vehicle.half_track_m
+    x = np.array([lf, lf, -lr, -lr])
+    y = np.array([lw, -lw, lw, -lw])
+    return x, y
+
+
+def wheel_forces(vehicle: VehicleParams, state, control, mu):
+    """Per-wheel quantities of a single state: a dict of (4,) arrays, FL, FR, RL, RR.
+
+    Keys: ``fz`` (normal load, N), ``kappa`` (slip ratio), ``alpha`` (paper-convention slip angle,
+    rad, positive pushes the wheel left), ``fxw``/``fyw`` (wheel-frame forces, N), ``fx``/``fy``
+    (body-frame forces, N), ``vxw`` (wheel-frame longitudinal speed, m/s).
+    """
+    dtype = state.dtype
+    x_w, y_w = _wheel_geometry(vehicle)
+    x_w = jnp.asarray(x_w, dtype)
+    y_w = jnp.asarray(y_w, dtype)
+    vx, vy, r = state[IVX], state[IVY], state[IYAW]
+    roll, roll_d, pitch, pitch_d = state[IROLL], state[IROLLD], state[IPITCH], state[IPITCHD]
+    omega = state[IOMEGA]
+    delta = control[2]
+
+    # Suspension: corner i rises by zeta_i = y_i sin(theta) - x_i sin(phi) (positive extension).
+    zeta = y_w * jnp.sin(roll) - x_w * jnp.sin(pitch)
+    zeta_d = y_w * jnp.cos(roll) * roll_d - x_w * jnp.cos(pitch) * pitch_d
+    fz_static = jnp.asarray(vehicle.static_wheel_loads_n, dtype)
+    fz = jnp.maximum(fz_static - vehicle.suspension_stiffness_npm * zeta - vehicle.suspension_damping_nspm * zeta_d, 0.0)
+
+    # Contact-point velocity in the body frame: V + psi_dot x r_i.
+    vcx = vx - r * y_w
+    vcy = vy + r * x_w
+    steer = jnp.stack([delta, delta, jnp.zeros_like(delta), jnp.zeros_like(delta)])
+    cs, sn = jnp.cos(steer), jnp.sin(steer)
+    vxw = vcx * cs + vcy * sn
+    vyw = -vcx * sn + vcy * cs
+    vxw_abs = jnp.maximum(jnp.abs(vxw), _V_EPS_MPS)
+    kappa = (vehicle.wheel_radius_m * omega - vxw) / vxw_abs
+    # ISO slip angle (tan alpha = V_yw / |V_xw|); the paper's alpha = delta - atan(...) is its negative.
+    alpha_iso = jnp.arctan(vyw / vxw_abs)
+
+    if vehicle.mirror_right_tires:
+        # A right-hand tire is the left one mounted mirrored: F_y(alpha) = -F_y_left(-alpha).
+        side = jnp.asarray([1.0, -1.0, 1.0, -1.0], dtype)
+    else:
+        side = jnp.ones(4, dtype)
+    fxw, fyw = magic_formula_forces(kappa, side * alpha_iso, fz, mu, vehicle.tire)
+    fyw = side * fyw
+
+    fx = fxw * cs - fyw * sn
+    fy = fxw * sn + fyw * cs
+    return {"fz": fz, "kappa": kappa, "alpha": -alpha_iso, "fxw": fxw, "fyw": fyw, "fx": fx, "fy": fy, "vxw": vxw}
+
+
+def derivatives(vehicle: VehicleParams, state, control, mu):
+    """d(state)/dt of one state (14,), control (3,), friction mu: eqs. (1)-(3) of the paper."""
+    w = wheel_forces(vehicle, state, control, mu)
+    x_w, y_w = _wheel_geometry(vehicle)
+    m = vehicle.mass_kg
+    h = vehicle.cog_height_m
+    vx, vy, r, psi = state[IVX], state[IVY], state[IYAW], state[IPSI]
+    omega = state[IOMEGA]
+    fx, fy, fz = w["fx"], w["fy"], w["fz"]
+    sum_fx, sum_fy = jnp.sum(fx), jnp.sum(fy)
+
+    drag = 0.5 * vehicle.air_density_kgpm3 * vehicle.drag_area_m2 * vx * jnp.abs(vx)
+    dvx = r * vy + (sum_fx - drag) / m
+    dvy = -r * vx + sum_fy / m
+    # Yaw: l_f (F_y1 + F_y2) - l_r (F_y3 + F_y4) + l_w (F_x2 + F_x4 - F_x1 - F_x3) = sum(x_i F_yi - y_i F_xi).
+    dr = jnp.sum(x_w * fy - y_w * fx) / vehicle.yaw_inertia_kgm2
+    # Roll and pitch of the body about its CoM, driven by suspension forces and ground forces at -Z.
+    fz_static = jnp.asarray(vehicle.static_wheel_loads_n, state.dtype)
+    dfz = fz - fz_static
+    droll_d = (jnp.sum(y_w * dfz) + h * sum_fy) / vehicle.roll_inertia_kgm2
+    dpitch_d = (-jnp.sum(x_w * dfz) - h * sum_fx) / vehicle.pitch_inertia_kgm2
+
+    # Wheel spin: I_r omega_dot = T_drive - T_brake - r_w F_xw - rolling resistance.
+    torque = jnp.stack([control[0], control[0], control[1], control[1]])
+    drive = jnp.maximum(torque, 0.0)
+    brake = jnp.maximum(-torque, 0.0)
+    friction_sign = jnp.clip(omega / _OMEGA_BRAKE_RAD_S, -1.0, 1.0)
+    rolling = vehicle.tire.qsy1 * fz * vehicle.wheel_radius_m
+    domega = (drive - (brake + rolling) * friction_sign - vehicle.wheel_radius_m * w["fxw"]) / vehicle.wheel_inertia_kgm2
+
+    dX = vx * jnp.cos(psi) - vy * jnp.sin(psi)
+    dY = vx * jnp.sin(psi) + vy * jnp.cos(psi)
+    head = jnp.stack([dX, dY, r, dvx, dvy, dr, state[IROLLD], droll_d, state[IPITCHD], dpitch_d])
+    return jnp.concatenate([head, domega])
+
+
+def rk4_step(vehicle: VehicleParams, state, control, mu, dt):
+    """One classical RK4 step of length dt (s) with constant control."""
+    f = functools.partial(derivatives, vehicle)
+    k1 = f(state, control, mu)
+    k2 = f(state + 0.5 * dt * k1, control, mu)
+    k3 = f(state + 0.5 * dt * k2, control, mu)
+    k4 = f(state + dt * k3, control, mu)
+    return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _wheel_stiffness_per_speed(vehicle: VehicleParams) -> float:
+    """Bound on |d omega_dot / d omega| * V (1/s * m/s) from the tire's slip stiffness.
+
+    d omega_dot / d omega = r_w^2 K_xkappa(F_z) / (I_r V); K_xkappa is taken at 1.5 x the heaviest
+    static load to cover load transfer under braking and cornering.
+    """
+    t = vehicle.tire
+    fz = 1.5 * max(vehicle.static_wheel_loads_n)
+    fz0 = t.fz_nominal_n * t.lFzo
+    dfz = (fz - fz0) / fz0
+    k = fz * (t.pKx1 + t.pKx2 * dfz) * math.exp(t.pKx3 * dfz) * t.lKx
+    return vehicle.wheel_radius_m**2 * k / vehicle.wheel_inertia_kgm2
+
+
+def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -> int:
+    """RK4 sub-steps per step of dt (s) that keep the wheel-spin mode stable at speed v (m/s)."""
+    v = max(abs(v_mps), V_STOP_MPS)
+    brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (_OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2)
+    # The brake regularisation is stiff only for a locked wheel, where the tire's slope is nearly
+    # flat; the two stiffnesses do not add.
+    lam = max(_wheel_stiffness_per_speed(vehicle) / v, brake)
+    return max(1, math.ceil(lam * dt / _RK4_STABLE))
+
+
+def step(vehicle: VehicleParams, state, control, mu, dt: float = 1e-3, substeps: int | None = None):
+    """Advance one state by dt (s) under constant control, stably at any speed above V_STOP_MPS.
+
+    ``substeps`` fixes the number of RK4 sub-steps (static, fastest: the sampler knows its speed);
+    None picks it from the current speed each step. A state slower than V_STOP_MPS is returned
+    unchanged (frozen), so a rollout never leaves the model's domain or produces NaN.
+    """
+    if substeps is None:
+        lam = _wheel_stiffness_per_speed(vehicle) / jnp.maximum(jnp.abs(state[IVX]), V_STOP_MPS)
+        brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (_OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2)
+        n = jnp.clip(jnp.ceil(jnp.maximum(lam, brake) * dt / _RK4_STABLE), 1, 64).astype(jnp.int32)
+        h = dt / n.astype(state.dtype)
+        new = jax.lax.fori_loop(0, n, lambda _, s: rk4_step(vehicle, s, control, mu, h), state)
+    else:
+        h = dt / substeps
+        new = state
+        for _ in range(substeps):
+            new = rk4_step(vehicle, new, control, mu, h)
+    return jnp.where(state[IVX] < V_STOP_MPS, state, new)
+
+
+def initial_state(vehicle: VehicleParams, vx_mps: float, vy_mps: float = 0.0, dtype=jnp.float32):
+    """The paper's initial state: at the origin, heading 0, body at rest in roll and pitch, wheels
+    rolling without slip (omega_i = v_x0 / r_w for all four, whatever v_y0).
+
+    Raises StateError for v_x0 below V_MIN_MPS (standstill and reversing are outside the model) or
+    |v_y0| > v_x0.
+    """
+    check_speeds(vx_mps, vy_mps)
+    s = np.zeros(STATE_SIZE)
+    s[IVX] = vx_mps
+    s[IVY] = vy_mps
+    s[IOMEGA] = vx_mps / vehicle.wheel_radius_m
+    return jnp.asarray(s, dtype)
+
+
+def check_speeds(vx_mps: float, vy_mps: float = 0.0) -> None:
+    """Reject initial speeds the model cannot handle, naming the bound."""
+    if not (isinstance(vx_mps, (int, float, np.floating)) and math.isfinite(vx_mps)) or not V_MIN_MPS <= vx_mps <= 100.0:
+        raise StateError(f"vx: must be in [{V_MIN_MPS}, 100] m/s (standstill and reversing are outside the model), got {vx_mps}")
+    if not (isinstance(vy_mps, (int, float, np.floating)) and math.isfinite(vy_mps)) or abs(vy_mps) > vx_mps:
+        raise StateError(f"vy: must be in [-vx, vx] = [{-vx_mps:g}, {vx_mps:g}] m/s, got {vy_mps}")
+
+
+def check_control(vehicle: VehicleParams, torque_front_nm: float, torque_rear_nm: float, steer_rad: float) -> None:
+    """Reject a control outside the vehicle's box U, naming the bound (degrees shown for steering)."""
+    lo, hi = vehicle.control_lower, vehicle.control_upper
+    names = ("tf", "tr", "steer")
+    for name, value, a, b in zip(names, (torque_front_nm, torque_rear_nm, steer_rad), lo, hi):
+        if not math.isfinite(value) or not a - 1e-9 <= value <= b + 1e-9:
+            if name == "steer":
+                raise StateError(f"steer: must be in [{math.degrees(a):g}, {math.degrees(b):g}] deg, got {math.degrees(value):g}")
+            raise StateError(f"{name}: must be in [{a:g}, {b:g}] N m, got {value:g}")
+
+
+@functools.partial(jax.jit, static_argnames=("vehicle", "n_steps", "dt", "substeps"))
+def rollout(vehicle: VehicleParams, state0, control, mu, n_steps: int, dt: float = 1e-3, substeps: int | None = None):
+    """Integrate n_steps of dt (s) under constant control; returns (n_steps + 1, 14) states.
+
+    The dtype follows ``state0`` (float32 or float64). Works under vmap.
+    """
+    control = jnp.asarray(control, state0.dtype)
+    mu = jnp.asarray(mu, state0.dtype)
+
+    def body(s, _):
+        s_next = step(vehicle, s, control, mu, dt, substeps)
+        return s_next, s_next
+
+    _, traj = jax.lax.scan(body, state0, None, length=n_steps)
+    return jnp.concatenate([state0[None], traj], axis=0)
+
+
+__all__ = [
+    "STATE_NAMES", "STATE_SIZE", "WHEEL_NAMES", "CONTROL_NAMES", "V_MIN_MPS", "V_STOP_MPS",
+    "wheel_forces", "derivatives", "rk4_step", "step", "substeps_for_speed", "initial_state",
+    "check_speeds", "check_control", "rollout", "GRAVITY_MPS2",
+]

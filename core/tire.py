@@ -1,0 +1,269 @@
+"""Pacejka Magic Formula (2006 book, eqs. 4.E1-4.E67, forces only) with combined slip.
+
+Sign conventions (ISO, as the coefficient set): wheel frame x forward along the wheel's heading,
+y to the left, z up. The slip ratio is the Magic Formula's kappa = (r_w omega - V_x) / |V_x|
+(positive when driving). The slip angle ``alpha_iso_rad`` is the ISO one, tan(alpha) = V_y / |V_x|
+with V_y the wheel contact-point velocity along the wheel's y axis: a wheel sliding to the left has
+a positive alpha and, since pDy1 and pKy1 are negative in this set, a negative (rightward) F_y.
+The paper's slip angle alpha_f = delta - atan(...) is the opposite sign; the vehicle model converts
+in one place (``core.model``).
+
+Camber is zero (the paper models none), so every gamma term vanishes. Turn-slip is ignored.
+The inflation-pressure terms of the 2006 book are absent from this coefficient set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping
+
+import jax.numpy as jnp
+
+from ._errors import ParameterError
+from ._types import Array
+
+# A small denominator guard: Pacejka's epsilon_x / epsilon_y (book 4.E14, 4.E25).
+_EPS_STIFFNESS = 1e-6
+
+# Friction-scaling degression for the vertical shifts (book 4.E8, A_mu = 10).
+_A_MU = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class TireParams:
+    """Magic Formula 6.1 (2006 book) coefficients for one tire, pure and combined slip.
+
+    All coefficients are dimensionless unless a unit is given. Names follow the book.
+    """
+
+    fz_nominal_n: float = 4000.0
+    """FNOMIN: nominal (rated) wheel load, N."""
+    unloaded_radius_m: float = 0.313
+    """UNLOADED_RADIUS: free tire radius, m (informational; the vehicle sets r_w)."""
+    # Longitudinal, pure slip.
+    pCx1: float = 1.685
+    pDx1: float = 1.210
+    pDx2: float = -0.037
+    pEx1: float = 0.344
+    pEx2: float = 0.095
+    pEx3: float = -0.020
+    pEx4: float = 0.0
+    pKx1: float = 21.51
+    pKx2: float = -0.163
+    pKx3: float = 0.245
+    pHx1: float = -0.002
+    pHx2: float = 0.002
+    pVx1: float = 0.0
+    pVx2: float = 0.0
+    # Longitudinal, combined slip.
+    rBx1: float = 12.35
+    rBx2: float = -10.77
+    rBx3: float = 0.0
+    rCx1: float = 1.092
+    rEx1: float = 0.0
+    rEx2: float = 0.0
+    rHx1: float = 0.007
+    # Lateral, pure slip.
+    pCy1: float = 1.193
+    pDy1: float = -0.990
+    pDy2: float = 0.145
+    pDy3: float = -11.23
+    pEy1: float = -1.003
+    pEy2: float = -0.537
+    pEy3: float = -0.083
+    pEy4: float = -4.787
+    pEy5: float = 0.0
+    pKy1: float = -14.95
+    pKy2: float = 2.130
+    pKy3: float = -0.028
+    pKy4: float = 2.0
+    pKy5: float = 0.0
+    pKy6: float = -0.92
+    pKy7: float = -0.24
+    pHy1: float = 0.003
+    pHy2: float = -0.001
+    pVy1: float = 0.045
+    pVy2: float = -0.024
+    pVy3: float = -0.532
+    pVy4: float = 0.039
+    # Lateral, combined slip.
+    rBy1: float = 6.461
+    rBy2: float = 4.196
+    rBy3: float = -0.015
+    rBy4: float = 0.0
+    rCy1: float = 1.081
+    rEy1: float = 0.0
+    rEy2: float = 0.0
+    rHy1: float = 0.009
+    rHy2: float = 0.0
+    rVy1: float = 0.053
+    rVy2: float = -0.073
+    rVy3: float = 0.517
+    rVy4: float = 35.44
+    rVy5: float = 1.9
+    rVy6: float = -10.71
+    # Rolling resistance moment coefficient (book qsy1): M_y = -qsy1 * F_z * R_0.
+    qsy1: float = 0.01
+    # Scaling factors (book section 4.3.2); 1 = as identified. Friction mu multiplies lmux, lmuy.
+    lFzo: float = 1.0
+    lCx: float = 1.0
+    lMux: float = 1.0
+    lEx: float = 1.0
+    lKx: float = 1.0
+    lHx: float = 1.0
+    lVx: float = 1.0
+    lCy: float = 1.0
+    lMuy: float = 1.0
+    lEy: float = 1.0
+    lKy: float = 1.0
+    lHy: float = 1.0
+    lVy: float = 1.0
+    lXal: float = 1.0
+    lYka: float = 1.0
+    lVyka: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ParameterError(f"tire.{f.name}", f"must be a finite number, got {value!r}")
+        if not 100.0 <= self.fz_nominal_n <= 1e5:
+            raise ParameterError("tire.fz_nominal_n", f"must be in [100, 1e5] N, got {self.fz_nominal_n}")
+        if not 0.1 <= self.unloaded_radius_m <= 2.0:
+            raise ParameterError("tire.unloaded_radius_m", f"must be in [0.1, 2] m, got {self.unloaded_radius_m}")
+        if not 0.0 < self.pDx1 <= 3.0:
+            raise ParameterError("tire.pDx1", f"peak longitudinal friction must be in (0, 3], got {self.pDx1}")
+        if not 0.0 < abs(self.pDy1) <= 3.0:
+            raise ParameterError("tire.pDy1", f"peak lateral friction |pDy1| must be in (0, 3], got {self.pDy1}")
+        if self.pCx1 <= 0.0 or self.pCy1 <= 0.0:
+            raise ParameterError("tire.pCx1/pCy1", "shape factors must be positive")
+        if self.pKx1 <= 0.0:
+            raise ParameterError("tire.pKx1", f"longitudinal slip stiffness must be positive, got {self.pKx1}")
+
+    # ---- (de)serialisation in the layout of shared/reference/pacejka-2006-205-60R15.json ----
+    _GROUPS = ("longitudinal_pure", "longitudinal_combined", "lateral_pure", "lateral_combined", "rolling_resistance", "scaling")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "TireParams":
+        """Build from a flat mapping or the grouped layout of the reference JSON (unknown keys are errors)."""
+        if not isinstance(data, Mapping):
+            raise ParameterError("tire", f"must be an object, got {type(data).__name__}")
+        flat: dict[str, Any] = {}
+        nominal = data.get("nominal", {})
+        if "FNOMIN" in nominal:
+            flat["fz_nominal_n"] = nominal["FNOMIN"]
+        if "UNLOADED_RADIUS" in nominal:
+            flat["unloaded_radius_m"] = nominal["UNLOADED_RADIUS"]
+        for key, value in data.items():
+            if key in ("source", "nominal"):
+                continue
+            if key in cls._GROUPS:
+                if not isinstance(value, Mapping):
+                    raise ParameterError(f"tire.{key}", "must be an object of coefficients")
+                flat.update(value)
+            else:
+                flat[key] = value
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(flat) - names)
+        if unknown:
+            raise ParameterError(f"tire.{unknown[0]}", f"unknown tire coefficient (known: {', '.join(sorted(names))})")
+        return cls(**flat)
+
+    def to_dict(self) -> dict[str, float]:
+        """Flat mapping of every coefficient (what :meth:`from_dict` reads back)."""
+        return dataclasses.asdict(self)
+
+
+def _atan(x):
+    return jnp.arctan(x)
+
+
+def magic_formula_forces(kappa, alpha_iso_rad, fz_n, mu, tire: TireParams):
+    """Combined-slip Magic Formula: wheel-frame (F_x, F_y) in N.
+
+    Args:
+      kappa: slip ratio (r_w omega - V_x) / |V_x|, dimensionless; positive when driving.
+      alpha_iso_rad: ISO slip angle, rad (positive when the contact point slides to the left).
+      fz_n: normal load, N (clipped at 0: a lifted wheel has no force).
+      mu: road friction coefficient, dimensionless; scales lambda_mux and lambda_muy.
+      tire: coefficients.
+
+    Returns:
+      (F_x, F_y), N, in the wheel frame (x forward, y left). Elementwise: works under vmap and jit,
+      broadcasting its array arguments.
+    """
+    p = tire
+    fz = jnp.maximum(fz_n, 0.0)
+    fz0 = p.fz_nominal_n * p.lFzo
+    dfz = (fz - fz0) / fz0
+    lmux = p.lMux * mu
+    lmuy = p.lMuy * mu
+    # Vertical shifts degress with friction (book 4.E8).
+    lmux_p = _A_MU * lmux / (1.0 + (_A_MU - 1.0) * lmux)
+    lmuy_p = _A_MU * lmuy / (1.0 + (_A_MU - 1.0) * lmuy)
+    alpha = alpha_iso_rad
+
+    # --- pure longitudinal (4.E9-4.E18) ---
+    shx = (p.pHx1 + p.pHx2 * dfz) * p.lHx
+    kx = kappa + shx
+    cx = p.pCx1 * p.lCx
+    mux = (p.pDx1 + p.pDx2 * dfz) * lmux
+    dx = mux * fz
+    ex = jnp.minimum((p.pEx1 + p.pEx2 * dfz + p.pEx3 * dfz * dfz) * (1.0 - p.pEx4 * jnp.sign(kx)) * p.lEx, 1.0)
+    kxk = fz * (p.pKx1 + p.pKx2 * dfz) * jnp.exp(p.pKx3 * dfz) * p.lKx
+    bx = kxk / (cx * dx + _EPS_STIFFNESS)
+    svx = fz * (p.pVx1 + p.pVx2 * dfz) * p.lVx * lmux_p
+    bkx = bx * kx
+    fx0 = dx * jnp.sin(cx * _atan(bkx - ex * (bkx - _atan(bkx)))) + svx
+
+    # --- pure lateral (4.E19-4.E30), zero camber ---
+    shy = (p.pHy1 + p.pHy2 * dfz) * p.lHy
+    ay = alpha + shy
+    cy = p.pCy1 * p.lCy
+    muy = (p.pDy1 + p.pDy2 * dfz) * lmuy
+    dy = muy * fz
+    ey = jnp.minimum((p.pEy1 + p.pEy2 * dfz) * (1.0 - p.pEy3 * jnp.sign(ay)) * p.lEy, 1.0)
+    kya = p.pKy1 * fz0 * jnp.sin(p.pKy4 * _atan(fz / (p.pKy2 * fz0))) * p.lKy
+    by = kya / (cy * dy + jnp.where(dy >= 0.0, _EPS_STIFFNESS, -_EPS_STIFFNESS))
+    svy = fz * (p.pVy1 + p.pVy2 * dfz) * p.lVy * lmuy_p
+    bay = by * ay
+    fy0 = dy * jnp.sin(cy * _atan(bay - ey * (bay - _atan(bay)))) + svy
+
+    # --- combined longitudinal (4.E50-4.E57) ---
+    shxa = p.rHx1
+    a_s = alpha + shxa
+    bxa = (p.rBx1 + p.rBx3 * 0.0) * jnp.cos(_atan(p.rBx2 * kappa)) * p.lXal
+    cxa = p.rCx1
+    exa = jnp.minimum(p.rEx1 + p.rEx2 * dfz, 1.0)
+    gxa0 = jnp.cos(cxa * _atan(bxa * shxa - exa * (bxa * shxa - _atan(bxa * shxa))))
+    gxa = jnp.cos(cxa * _atan(bxa * a_s - exa * (bxa * a_s - _atan(bxa * a_s)))) / gxa0
+    fx = gxa * fx0
+
+    # --- combined lateral (4.E58-4.E67) ---
+    dvyk = muy * fz * (p.rVy1 + p.rVy2 * dfz) * jnp.cos(_atan(p.rVy4 * alpha))
+    svyk = dvyk * jnp.sin(p.rVy5 * _atan(p.rVy6 * kappa)) * p.lVyka
+    shyk = p.rHy1 + p.rHy2 * dfz
+    k_s = kappa + shyk
+    byk = p.rBy1 * jnp.cos(_atan(p.rBy2 * (alpha - p.rBy3))) * p.lYka
+    cyk = p.rCy1
+    eyk = jnp.minimum(p.rEy1 + p.rEy2 * dfz, 1.0)
+    gyk0 = jnp.cos(cyk * _atan(byk * shyk - eyk * (byk * shyk - _atan(byk * shyk))))
+    gyk = jnp.cos(cyk * _atan(byk * k_s - eyk * (byk * k_s - _atan(byk * k_s)))) / gyk0
+    fy = gyk * fy0 + svyk
+    return fx, fy
+
+
+def peak_longitudinal_force_n(fz_n: float, mu: float, tire: TireParams) -> float:
+    """The pure-slip peak |F_x| = (pDx1 + pDx2 dfz) lambda_mux F_z (book 4.E11-4.E12), N."""
+    dfz = (fz_n - tire.fz_nominal_n * tire.lFzo) / (tire.fz_nominal_n * tire.lFzo)
+    return (tire.pDx1 + tire.pDx2 * dfz) * tire.lMux * mu * fz_n
+
+
+def peak_lateral_force_n(fz_n: float, mu: float, tire: TireParams) -> float:
+    """The pure-slip peak |F_y| = |pDy1 + pDy2 dfz| lambda_muy F_z (book 4.E22-4.E23), N."""
+    dfz = (fz_n - tire.fz_nominal_n * tire.lFzo) / (tire.fz_nominal_n * tire.lFzo)
+    return abs(tire.pDy1 + tire.pDy2 * dfz) * tire.lMuy * mu * fz_n
+
+
+__all__ = ["TireParams", "magic_formula_forces", "peak_longitudinal_force_n", "peak_lateral_force_n", "Array"]

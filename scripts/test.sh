@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# The README's test command: create .venv, install nearlimits with its test extras, run pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+[ -x .venv/bin/python ] || "$PY" -m venv .venv
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q -e ".[test]"
+if [ -x scripts/install-browser.sh ]; then bash scripts/install-browser.sh; fi
+exec .venv/bin/python -m pytest -n 2 -q "$@"
