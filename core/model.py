@@ -125,7 +125,7 @@ def wheel_forces(vehicle: VehicleParams, state, control, mu):
 def derivatives(vehicle: VehicleParams, state, control, mu):
     """d(state)/dt of one state (14,), control (3,), friction mu: eqs. (1)-(3) of the paper."""
     w = wheel_forces(vehicle, state, control, mu)
-    x_w, y_w = _wheel_geometry(vehicle)
+    x_w, y_w = (jnp.asarray(a, state.dtype) for a in _wheel_geometry(vehicle))
     m = vehicle.mass_kg
     h = vehicle.cog_height_m
     vx, vy, r, psi = state[IVX], state[IVY], state[IYAW], state[IPSI]
