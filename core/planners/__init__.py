@@ -1,0 +1,35 @@
+"""Receding-horizon planners in Frenet coordinates (CasADi): the paper's constrained double
+integrator ("2di") and the kinematic bicycle baseline ("kinematic").
+
+Both implement :class:`nearlimits.core.planners.base.Planner`; build one with :func:`make_planner`.
+"""
+
+from __future__ import annotations
+
+from .._errors import ParameterError
+from .base import Obstacle, Plan, Planner, PlannerState
+from .double_integrator import DoubleIntegratorPlanner
+from .kinematic import KinematicBicyclePlanner
+
+PLANNER_NAMES = ("2di", "kinematic")
+
+
+def make_planner(name: str, track, vehicle=None, approximation=None, **options) -> Planner:
+    """A planner by name: "2di" (constrained double integrator, uses ``approximation``, the
+    paper's constants when None) or "kinematic" (kinematic bicycle, uses ``vehicle``, the berline
+    when None). ``options`` go to the planner's constructor (horizon_s, step_s, max_iter, ...)."""
+    if name == "2di":
+        return DoubleIntegratorPlanner(track, approximation=approximation, vehicle=vehicle, **options)
+    if name == "kinematic":
+        if vehicle is None:
+            from ..vehicle import berline
+
+            vehicle = berline()
+        return KinematicBicyclePlanner(track, vehicle, **options)
+    raise ParameterError("planner", f"unknown planner {name!r}; allowed values: {', '.join(PLANNER_NAMES)}")
+
+
+__all__ = [
+    "Obstacle", "Plan", "Planner", "PlannerState",
+    "DoubleIntegratorPlanner", "KinematicBicyclePlanner", "make_planner", "PLANNER_NAMES",
+]

@@ -1,0 +1,474 @@
+"""Shared Frenet MPC scaffolding of the double-integrator and kinematic planners (CasADi NLP).
+
+Both planners solve, every replan, the same kind of direct multiple-shooting NLP on the grid
+t_k = k * step_s, k = 0..N (N = horizon_s / step_s):
+
+    minimise   -(s_N - s_0) / (v_ref T)                   progress along the track, no reference speed
+               + sum_k  w_rate |u_k - u_{k-1}|^2            small regularisation of control rates
+               + rho_1 sum e_k + rho_2 sum e_k^2            exact penalty on the soft constraints
+    subject to x_{k+1} = RK4(f, x_k, u_k, step_s)           the planner's own model in Frenet coordinates
+               -(w_right(s_k) - h) - e_k <= n_k <= w_left(s_k) - h + e_k      track limits, h = car half-width
+               obstacle ellipses (see below), slack eo_k
+               v_N <= v_term(s_N) + e_N                     terminal speed set (see below)
+               model constraints (accelerations, steering...)
+
+Frames: s is the arc length of the track centreline, n the left offset, xi = psi - theta_track(s).
+The track's curvature and widths enter as CasADi linear interpolants over two laps, so s is exact
+(not frozen at the guess); the NLP's s starts at s_0 mod L and the plan is shifted back to the
+caller's (possibly multi-lap) s.
+
+Obstacles: a disc (s_o, n_o, r) must stay outside the ellipse
+((s - s_o) m_o / (r + l_half + margin))^2 + ((n - n_o) / (r + w_half + margin))^2 >= 1, with
+m_o = 1 - n_o kappa(s_o) the local metric (a step ds at offset n_o is m_o ds metres on the ground)
+and the car's half-length/half-width as the inflation. The constraint is non-convex; which side
+the car passes is decided by the initial guess: guess points inside an obstacle are moved to the
+side with more free width. The solver then keeps that side (the warm start carries it).
+
+Terminal set: maximising s_N alone lets the plan end at a speed from which the next corner cannot
+be taken (a 3 s horizon does not see far enough to brake from 60 m/s). A speed profile
+v_term(s) is precomputed once per track (curvature limit then a backward braking pass, with the
+planner's own lateral and braking limits) and bounds only the final speed, softly. It is not a
+reference: inside the horizon the planner picks its own speed.
+
+Warm start: the previous solution is shifted by the time elapsed, found by locating the current s
+on the previous plan (the planner is told no clock), and the tail is extended at constant speed.
+A solver failure returns that shifted plan with success=False; it never raises.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from .._errors import ParameterError
+from ..track import Track
+from .base import Obstacle, Plan, PlannerState
+
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def check_option(field: str, value, lo: float, hi: float, unit: str = "") -> float:
+    """A finite float within [lo, hi], or ParameterError naming the field and the range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}] {unit}, got {value!r}")
+    if not lo <= value <= hi:
+        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}] {unit}, got {value:g}")
+    return float(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class HorizonOptions:
+    """Options common to both planners (all SI)."""
+
+    horizon_s: float = 3.0
+    step_s: float = 0.2
+    half_width_m: float = 0.91
+    """Car half-width used against the track limits and obstacles, m."""
+    half_length_m: float = 2.4
+    """Car half-length used against obstacles (along s), m."""
+    obstacle_margin_m: float = 0.3
+    """Extra clearance kept from obstacles, m."""
+    max_obstacles: int = 6
+    """Obstacle slots in the NLP (the nearest ones ahead are used)."""
+    track_penalty: float = 1.0e3
+    """Weight of the soft-constraint slacks (linear and quadratic), per m."""
+    max_iter: int = 100
+    """Solver iteration limit per replan."""
+    v_max_mps: float = 90.0
+
+    def __post_init__(self) -> None:
+        check_option("horizon_s", self.horizon_s, 0.4, 20.0, "s")
+        check_option("step_s", self.step_s, 0.01, 1.0, "s")
+        n = self.horizon_s / self.step_s
+        if abs(n - round(n)) > 1e-6 or round(n) < 2 or round(n) > 200:
+            raise ParameterError("horizon_s", f"must be 2 to 200 whole steps of step_s ({self.step_s} s), got {self.horizon_s} s")
+        check_option("half_width_m", self.half_width_m, 0.0, 3.0, "m")
+        check_option("half_length_m", self.half_length_m, 0.0, 10.0, "m")
+        check_option("obstacle_margin_m", self.obstacle_margin_m, 0.0, 5.0, "m")
+        if not isinstance(self.max_obstacles, int) or not 0 <= self.max_obstacles <= 32:
+            raise ParameterError("max_obstacles", f"must be an integer in [0, 32], got {self.max_obstacles!r}")
+        check_option("track_penalty", self.track_penalty, 1.0, 1e8)
+        if not isinstance(self.max_iter, int) or not 0 <= self.max_iter <= 10000:
+            raise ParameterError("max_iter", f"must be an integer in [0, 10000], got {self.max_iter!r}")
+        check_option("v_max_mps", self.v_max_mps, 1.0, 150.0, "m/s")
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.horizon_s / self.step_s))
+
+
+def track_functions(track: Track) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """CasADi kappa(s), w_left(s), w_right(s) as linear interpolants over [0, 2L] (two laps)."""
+    L = track.length_m
+    s = np.concatenate([track.s_m, track.s_m + L, [2.0 * L]])
+
+    def two_laps(v):
+        return np.concatenate([v, v, v[:1]])
+
+    kappa = ca.interpolant("kappa", "linear", [s], two_laps(track.kappa_1pm))
+    wl = ca.interpolant("w_left", "linear", [s], two_laps(track.w_left_m))
+    wr = ca.interpolant("w_right", "linear", [s], two_laps(track.w_right_m))
+    return kappa, wl, wr
+
+
+def terminal_speed_profile(track: Track, lateral_mps2: float, braking_mps2: float, v_max_mps: float) -> np.ndarray:
+    """Largest speed at each sample from which every corner ahead can still be taken (m/s).
+
+    Curvature limit sqrt(a_lat / |kappa|), then a backward pass v_i^2 <= v_{i+1}^2 + 2 a_brake ds
+    run twice round the lap so that it is periodic.
+    """
+    kappa = np.abs(track.kappa_1pm)
+    v = np.minimum(np.sqrt(lateral_mps2 / np.maximum(kappa, 1e-9)), v_max_mps)
+    ds = track.step_m
+    k = len(v)
+    for _ in range(2):
+        for i in range(k - 1, -1, -1):
+            v[i] = min(v[i], math.sqrt(v[(i + 1) % k] ** 2 + 2.0 * braking_mps2 * ds))
+    return v
+
+
+def rk4(f: Callable, x, u, p, h: float):
+    k1 = f(x, u, p)
+    k2 = f(x + 0.5 * h * k1, u, p)
+    k3 = f(x + 0.5 * h * k2, u, p)
+    k4 = f(x + h * k3, u, p)
+    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+class FrenetMPC:
+    """Base class: builds and solves the NLP; a subclass supplies the model.
+
+    Subclass hooks (all CasADi SX expressions): ``nx``, ``nu``, ``_rhs(x, u, kappa)``,
+    ``_stage_constraints(x, u) -> [(expr, lb, ub)]``, ``_rate_constraints(du) -> [(expr, lb, ub)]``,
+    ``_rate_weights``, ``_state_bounds()``, ``_control_bounds()``, ``_speed(x)``, ``_x0(state)``,
+    ``_guess_controls``, ``_plan_from(X, U)``.
+    """
+
+    name = "frenet"
+    nx: int
+    nu: int
+    _rate_weights: tuple[float, ...]
+    _progress_scale_mps = 50.0
+
+    def __init__(self, track: Track, options: HorizonOptions, lateral_mps2: float, braking_mps2: float):
+        if not isinstance(track, Track):
+            raise ParameterError("track", f"must be a nearlimits.core.track.Track, got {type(track).__name__}")
+        self.track = track
+        self.options = options
+        self.n_steps = options.n_steps
+        self._v_term = terminal_speed_profile(track, lateral_mps2, braking_mps2, options.v_max_mps)
+        self._kappa, self._wl, self._wr = track_functions(track)
+        s2 = np.concatenate([track.s_m, track.s_m + track.length_m, [2.0 * track.length_m]])
+        self._vterm_fn = ca.interpolant("v_term", "linear", [s2], np.concatenate([self._v_term, self._v_term, self._v_term[:1]]))
+        self.n_solves = 0
+        self.n_failures = 0
+        self.total_iterations = 0
+        self.last_iterations = 0
+        self.last_status = ""
+        self.last_controls: np.ndarray | None = None
+        """Controls of the last returned plan, (N, nu): (a_x, a_y, a_psi) or (a, delta)."""
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None  # (X (N+1, nx) absolute s, U (N, nu))
+        self._build()
+
+    # --- NLP construction ----------------------------------------------------------------------
+    def _build(self) -> None:
+        N, nx, nu, o = self.n_steps, self.nx, self.nu, self.options
+        h = o.step_s
+        M = o.max_obstacles
+        X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+        U = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
+        E = [ca.SX.sym(f"e{k}") for k in range(N + 1)]  # track / soft-state slack
+        EO = [ca.SX.sym(f"eo{k}") for k in range(N + 1)]  # obstacle slack
+        P_u_prev = ca.SX.sym("u_prev", nu)
+        P_obs = ca.SX.sym("obs", 5, M)  # rows: s_o, n_o, semi-axis along s (scaled), semi-axis n, active
+
+        f = lambda x, u, p: self._rhs(x, u, self._kappa(x[0]))  # noqa: E731
+
+        w, lbw, ubw = [], [], []
+        g, lbg, ubg = [], [], []
+        self._g_rate0 = None
+        xlb, xub = self._state_bounds()
+        ulb, uub = self._control_bounds()
+        pen = o.track_penalty
+        J = -(X[N][0] - X[0][0]) / (self._progress_scale_mps * o.horizon_s)
+        for k in range(N + 1):
+            w += [X[k]]
+            lbw += list(xlb)
+            ubw += list(xub)
+            w += [E[k], EO[k]]
+            lbw += [0.0, 0.0]
+            ubw += [ca.inf, ca.inf]
+            J += pen * (E[k] + E[k] ** 2) + pen * (EO[k] + EO[k] ** 2)
+            if k < N:
+                w += [U[k]]
+                lbw += list(ulb)
+                ubw += list(uub)
+            if k > 0:
+                s_k, n_k = X[k][0], X[k][1]
+                g += [n_k - (self._wl(s_k) - o.half_width_m) - E[k]]
+                lbg += [-ca.inf]
+                ubg += [0.0]
+                g += [-(self._wr(s_k) - o.half_width_m) - n_k - E[k]]
+                lbg += [-ca.inf]
+                ubg += [0.0]
+                for expr, lo, hi in self._soft_state_constraints(X[k]):
+                    g += [expr - E[k]]
+                    lbg += [lo]
+                    ubg += [hi]
+                for j in range(M):
+                    ds = (s_k - P_obs[0, j]) / P_obs[2, j]
+                    dn = (n_k - P_obs[1, j]) / P_obs[3, j]
+                    g += [P_obs[4, j] * (ds**2 + dn**2 - 1.0) + EO[k]]
+                    lbg += [0.0]
+                    ubg += [ca.inf]
+            if k < N:
+                g += [X[k + 1] - rk4(f, X[k], U[k], None, h)]
+                lbg += [0.0] * nx
+                ubg += [0.0] * nx
+                for expr, lo, hi in self._stage_constraints(X[k], U[k]):
+                    g += [expr]
+                    lbg += [lo]
+                    ubg += [hi]
+                du = U[k] - (P_u_prev if k == 0 else U[k - 1])
+                J += sum(wt * du[i] ** 2 for i, wt in enumerate(self._rate_weights))
+                rate = self._rate_constraints(du)
+                if k == 0 and rate:
+                    self._g_rate0 = (sum(int(ca.SX(e).numel()) for e in g), len(rate))
+                for expr, lo, hi in rate:
+                    g += [expr]
+                    lbg += [lo]
+                    ubg += [hi]
+        # terminal speed set (soft, shares the last slack)
+        g += [self._speed(X[N]) - self._vterm_fn(X[N][0]) - E[N]]
+        lbg += [-ca.inf]
+        ubg += [0.0]
+
+        wv = ca.vertcat(*w)
+        gv = ca.vertcat(*g)
+        pv = ca.vertcat(P_u_prev, ca.vec(P_obs))
+        self._nlp_sizes = (int(wv.numel()), int(gv.numel()), int(pv.numel()))
+        self._lbw = np.array(lbw, dtype=float)
+        self._ubw = np.array(ubw, dtype=float)
+        self._lbg = np.array(lbg, dtype=float)
+        self._ubg = np.array(ubg, dtype=float)
+        # index maps into w
+        stride = nx + 2 + nu
+        self._ix = [np.arange(k * stride, k * stride + nx) for k in range(N + 1)]
+        self._iu = [np.arange(k * stride + nx + 2, k * stride + nx + 2 + nu) for k in range(N)]
+        opts = {
+            "expand": True,
+            "print_time": False,
+            "error_on_fail": False,
+            "ipopt": {
+                "print_level": 0,
+                "sb": "yes",
+                "max_iter": self.options.max_iter,
+                "tol": 1e-6,
+                "acceptable_tol": 1e-4,
+                "acceptable_iter": 3,
+                "mu_strategy": "adaptive",
+                "warm_start_init_point": "yes",
+                "warm_start_bound_push": 1e-6,
+                "warm_start_mult_bound_push": 1e-6,
+                "linear_solver": "mumps",
+            },
+        }
+        self._solver = ca.nlpsol(f"mpc_{self.name}", "ipopt", {"x": wv, "p": pv, "f": J, "g": gv}, opts)
+        self._lam_g = None
+        self._lam_x = None
+
+    # --- per-solve data ------------------------------------------------------------------------
+    def _obstacle_params(self, s_local0: float, x_guess: np.ndarray, obstacles: tuple[Obstacle, ...]) -> np.ndarray:
+        o = self.options
+        M = o.max_obstacles
+        P = np.zeros((5, M))
+        P[2:4, :] = 1.0
+        L = self.track.length_m
+        reach = o.v_max_mps * o.horizon_s * 0.5 + 50.0
+        near = []
+        for ob in obstacles:
+            ds = (ob.s_m - s_local0 + 0.5 * L) % L - 0.5 * L
+            if -20.0 <= ds <= max(reach, x_guess[-1, 0] - s_local0 + 20.0):
+                near.append((abs(ds), s_local0 + ds, ob))
+        near.sort(key=lambda t: t[0])
+        for j, (_, s_o, ob) in enumerate(near[:M]):
+            metric = max(0.1, 1.0 - ob.n_m * float(self.track.curvature(ob.s_m)))
+            P[:, j] = (s_o, ob.n_m, (ob.radius_m + o.half_length_m + o.obstacle_margin_m) / metric,
+                       ob.radius_m + o.half_width_m + o.obstacle_margin_m, 1.0)
+            self._push_guess_aside(x_guess, P[:, j], s_o)
+        return P
+
+    def _push_guess_aside(self, x_guess: np.ndarray, p: np.ndarray, s_o: float) -> None:
+        """Move guess points inside an obstacle's ellipse to the side with more free width."""
+        s_c, n_c, a_s, a_n = p[:4]
+        inside = ((x_guess[:, 0] - s_c) / a_s) ** 2 + ((x_guess[:, 1] - n_c) / a_n) ** 2 < 1.0
+        inside[0] = False
+        if not np.any(inside):
+            return
+        room_left = float(self.track.width_left(s_o)) - (n_c + a_n)
+        room_right = float(self.track.width_right(s_o)) + (n_c - a_n)
+        side = 1.0 if room_left >= room_right else -1.0
+        x_guess[inside, 1] = n_c + side * (a_n + 0.1)
+
+    def _shifted(self, state: PlannerState) -> tuple[np.ndarray, np.ndarray] | None:
+        """The previous plan advanced to the current state's s (absolute s), or None."""
+        if self._prev is None:
+            return None
+        Xp, Up = self._prev
+        h = self.options.step_s
+        N = self.n_steps
+        t = np.arange(N + 1) * h
+        sp = Xp[:, 0]
+        if not (sp[0] - 5.0 <= state.s_m <= sp[-1]) or np.any(np.diff(sp) <= 0):
+            return None
+        tau = float(np.interp(state.s_m, sp, t))
+        tq = t + tau
+        Xs = np.empty_like(Xp)
+        for i in range(self.nx):
+            Xs[:, i] = np.interp(tq, t, Xp[:, i])
+        beyond = tq > t[-1]
+        Xs[beyond, 0] = Xp[-1, 0] + self._speed_np(Xp[-1]) * (tq[beyond] - t[-1])
+        idx = np.minimum((tq[:-1] / h).astype(int), N - 1)
+        Us = Up[idx].copy()
+        return Xs, Us
+
+    def _cold_guess(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        N, h = self.n_steps, self.options.step_s
+        v = max(self._speed_np(x0), 1.0)
+        X = np.tile(x0, (N + 1, 1)).astype(float)
+        X[:, 0] = x0[0] + v * h * np.arange(N + 1)
+        X[:, 2] = 0.0
+        X[0] = x0
+        self._cold_state_fill(X, v)
+        U = np.tile(np.asarray(self._guess_controls, dtype=float), (N, 1))
+        return X, U
+
+    def _cold_state_fill(self, X: np.ndarray, v: float) -> None:
+        """Hook: set model-specific states of a cold guess (e.g. velocities)."""
+
+    # --- public API ----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the warm start."""
+        self._prev = None
+        self._lam_g = None
+        self._lam_x = None
+
+    @property
+    def stats(self) -> dict:
+        """Counters: solves, failures, iterations (total and last), last solver status."""
+        return {
+            "solves": self.n_solves,
+            "failures": self.n_failures,
+            "total_iterations": self.total_iterations,
+            "last_iterations": self.last_iterations,
+            "last_status": self.last_status,
+            "nlp_variables": self._nlp_sizes[0],
+            "nlp_constraints": self._nlp_sizes[1],
+        }
+
+    def plan(self, state: PlannerState, obstacles: tuple[Obstacle, ...] = ()) -> Plan:
+        """Solve from this state; on a solver failure return the shifted previous plan (success=False)."""
+        t_start = time.perf_counter()
+        L = self.track.length_m
+        x0 = self._x0(state)
+        if not np.all(np.isfinite(x0)):
+            raise ParameterError("state", f"must be finite, got {state}")
+        offset = float(np.floor(state.s_m / L) * L)
+        shifted = self._shifted(state)
+        warm = shifted is not None
+        if warm:
+            Xg, Ug = shifted
+            fallback = (Xg.copy(), Ug.copy())
+        else:
+            Xg, Ug = self._cold_guess(x0)
+            fallback = (Xg.copy(), Ug.copy())
+        Xg = Xg.copy()
+        Xg[:, 0] -= offset
+        x0_local = x0.copy()
+        x0_local[0] -= offset
+        Xg[0] = x0_local
+        P_obs = self._obstacle_params(x0_local[0], Xg, tuple(obstacles))
+        u_prev = Ug[0] if warm else np.asarray(self._guess_controls, dtype=float)
+
+        w0 = np.zeros(self._nlp_sizes[0])
+        for k in range(self.n_steps + 1):
+            w0[self._ix[k]] = Xg[k]
+        for k in range(self.n_steps):
+            w0[self._iu[k]] = Ug[k]
+        lbw, ubw = self._lbw.copy(), self._ubw.copy()
+        lbw[self._ix[0]] = x0_local
+        ubw[self._ix[0]] = x0_local
+        w0 = np.clip(w0, lbw, ubw)
+        lbg, ubg = self._lbg, self._ubg
+        if self._g_rate0 is not None and not warm:
+            lbg, ubg = lbg.copy(), ubg.copy()
+            i0, m = self._g_rate0
+            lbg[i0:i0 + m] = -np.inf
+            ubg[i0:i0 + m] = np.inf
+        p = np.concatenate([u_prev, P_obs.ravel(order="F")])
+        args = dict(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+        if warm and self._lam_g is not None:
+            args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
+        ok = False
+        status = "exception"
+        try:
+            sol = self._solver(**args)
+            st = self._solver.stats()
+            status = str(st.get("return_status", "unknown"))
+            iters = int(st.get("iter_count", 0))
+            wopt = np.asarray(sol["x"]).ravel()
+            ok = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(wopt)))
+        except Exception as exc:  # a solver crash must never end the run
+            status = f"exception: {exc}"[:200]
+            iters = 0
+        self.n_solves += 1
+        self.last_iterations = iters
+        self.total_iterations += iters
+        self.last_status = status
+        if ok:
+            X = np.array([wopt[self._ix[k]] for k in range(self.n_steps + 1)])
+            U = np.array([wopt[self._iu[k]] for k in range(self.n_steps)])
+            X[:, 0] += offset
+            self._prev = (X, U)
+            self._lam_g = np.asarray(sol["lam_g"]).ravel()
+            self._lam_x = np.asarray(sol["lam_x"]).ravel()
+        else:
+            self.n_failures += 1
+            X, U = fallback
+            self._prev = (X, U)
+            self._lam_g = None
+            self._lam_x = None
+        self.last_controls = U.copy()
+        return self._plan_from(X, U, time.perf_counter() - t_start, ok, status)
+
+    def _speed_np(self, x: np.ndarray) -> float:
+        return float(np.asarray(ca.DM(self._speed(ca.DM(x)))).ravel()[0])
+
+    def _soft_state_constraints(self, x) -> list:
+        return []
+
+    def _rate_constraints(self, du) -> list:
+        return []
+
+    def _make_plan(self, X, U, ax, ay, apsi, vx, vy, r, solve_time_s, ok, status) -> Plan:
+        N = self.n_steps
+        return Plan(
+            t_s=np.arange(N + 1) * self.options.step_s,
+            s_m=X[:, 0].copy(),
+            n_m=X[:, 1].copy(),
+            xi_rad=X[:, 2].copy(),
+            vx_mps=np.asarray(vx, dtype=float),
+            vy_mps=np.asarray(vy, dtype=float),
+            yaw_rate_radps=np.asarray(r, dtype=float),
+            ax_mps2=np.asarray(ax, dtype=float),
+            ay_mps2=np.asarray(ay, dtype=float),
+            apsi_radps2=np.asarray(apsi, dtype=float),
+            solve_time_s=float(solve_time_s),
+            success=bool(ok),
+            status=status,
+        )

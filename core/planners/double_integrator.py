@@ -1,0 +1,131 @@
+"""The paper's constrained second-order integrator (Section IV) as a Frenet MPC.
+
+This is a planner model, not vehicle physics: the car is a point with a heading whose body-frame
+accelerations are bounded by the convex approximation of the feasible set.
+
+State x = (s, n, xi, v_x, v_y, psi_dot) (m, m, rad, m/s, m/s, rad/s); control
+u = (a_x, a_y, a_psi): the PHYSICAL CoM accelerations in the body frame and the yaw acceleration.
+The paper writes v_x_dot = u_x, v_y_dot = u_y, but its Algorithm 1 measures the acceleration of the
+CoM (ground frame at psi_0 = 0), i.e. a_x = v_x_dot - psi_dot v_y and a_y = v_y_dot + psi_dot v_x.
+Bounding the literal v_dot would leave the centripetal term psi_dot v_x free and let the planner
+corner at any speed, so the constrained quantities here are (a_x, a_y) and
+
+    s_dot   = (v_x cos xi - v_y sin xi) / (1 - n kappa(s))
+    n_dot   =  v_x sin xi + v_y cos xi
+    xi_dot  =  psi_dot - kappa(s) s_dot
+    v_x_dot =  a_x + psi_dot v_y
+    v_y_dot =  a_y - psi_dot v_x
+    psi_ddot = a_psi
+
+Constraints on each interval k (v = v_x at the interval's start, the paper's v_x0):
+(a_x / alpha)^2 + (a_y / beta)^2 <= 1,  a_X^min(v) <= a_x <= a_X^max(v),  A [a_x a_y a_psi] <= b;
+|v_y| <= 0.2 v_x at the nodes (soft: beyond it the paper finds no extra acceleration and lost
+controllability) and v_x >= ``vx_min_mps``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..approximation import ConvexApproximation, paper_approximation
+from .._errors import ParameterError
+from ._common import FrenetMPC, HorizonOptions, check_option
+from .base import Plan, PlannerState
+
+
+class DoubleIntegratorPlanner(FrenetMPC):
+    """MPC on the constrained double integrator (the paper's proposed model)."""
+
+    name = "2di"
+    nx = 6
+    nu = 3
+    _guess_controls = (0.0, 0.0, 0.0)
+
+    def __init__(
+        self,
+        track,
+        approximation: ConvexApproximation | None = None,
+        horizon_s: float = 3.0,
+        step_s: float = 0.2,
+        *,
+        vy_ratio_max: float = 0.2,
+        vx_min_mps: float = 1.0,
+        rate_weights: tuple[float, float, float] = (2e-3, 2e-3, 1e-3),
+        vehicle=None,
+        **options,
+    ):
+        if approximation is None:
+            approximation = paper_approximation()
+        if not isinstance(approximation, ConvexApproximation):
+            raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
+        self.approximation = approximation
+        self.vy_ratio_max = check_option("vy_ratio_max", vy_ratio_max, 0.0, 1.0)
+        self.vx_min_mps = check_option("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
+        if len(rate_weights) != 3:
+            raise ParameterError("rate_weights", "must be 3 weights (a_x, a_y, a_psi)")
+        self._rate_weights = tuple(check_option("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
+        if vehicle is not None and "half_width_m" not in options:
+            options["half_width_m"] = vehicle.half_track_m + 0.1
+            options.setdefault("half_length_m", 0.5 * vehicle.wheelbase_m + 0.9)
+        opts = HorizonOptions(horizon_s=horizon_s, step_s=step_s, **options)
+        a = approximation
+        lateral = 0.9 * a.beta_mps2
+        braking = 0.6 * min(a.alpha_mps2, -a.ax_min(0.5 * sum(a.v_range_mps)))
+        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=braking)
+
+    # --- model hooks -------------------------------------------------------------------------
+    def _rhs(self, x, u, kappa):
+        s, n, xi, vx, vy, r = (x[i] for i in range(6))
+        ax, ay, apsi = u[0], u[1], u[2]
+        s_dot = (vx * ca.cos(xi) - vy * ca.sin(xi)) / (1.0 - n * kappa)
+        return ca.vertcat(
+            s_dot,
+            vx * ca.sin(xi) + vy * ca.cos(xi),
+            r - kappa * s_dot,
+            ax + r * vy,
+            ay - r * vx,
+            apsi,
+        )
+
+    def _state_bounds(self):
+        v = self.options.v_max_mps
+        return ([-ca.inf, -ca.inf, -ca.pi / 2, self.vx_min_mps, -0.5 * v, -3.0],
+                [ca.inf, ca.inf, ca.pi / 2, v, 0.5 * v, 3.0])
+
+    def _control_bounds(self):
+        a = self.approximation
+        big = 2.0 * max(a.alpha_mps2, a.beta_mps2)
+        return ([-big, -big, -50.0], [big, big, 50.0])
+
+    def _stage_constraints(self, x, u):
+        a = self.approximation
+        vx = x[3]
+        ax, ay, apsi = u[0], u[1], u[2]
+        cons = [
+            ((ax / a.alpha_mps2) ** 2 + (ay / a.beta_mps2) ** 2, -ca.inf, 1.0),
+            (ax - a.ax_min(vx), 0.0, ca.inf),
+            (ax - a.ax_max(vx), -ca.inf, 0.0),
+        ]
+        for row, bi in zip(a.A, a.b):
+            cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, bi))
+        return cons
+
+    def _soft_state_constraints(self, x):
+        vx, vy = x[3], x[4]
+        return [(vy - self.vy_ratio_max * vx, -ca.inf, 0.0), (-vy - self.vy_ratio_max * vx, -ca.inf, 0.0)]
+
+    def _speed(self, x):
+        return x[3]
+
+    def _x0(self, state: PlannerState) -> np.ndarray:
+        return np.array([state.s_m, state.n_m, state.xi_rad, max(state.vx_mps, self.vx_min_mps),
+                         state.vy_mps, state.yaw_rate_radps], dtype=float)
+
+    def _cold_state_fill(self, X: np.ndarray, v: float) -> None:
+        X[1:, 3] = v
+        X[1:, 4] = 0.0
+        X[1:, 5] = v * self.track.curvature(X[1:, 0])
+
+    def _plan_from(self, X, U, solve_time_s, ok, status) -> Plan:
+        return self._make_plan(X, U, U[:, 0], U[:, 1], U[:, 2], X[:, 3], X[:, 4], X[:, 5], solve_time_s, ok, status)

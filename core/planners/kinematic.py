@@ -1,0 +1,140 @@
+"""Kinematic bicycle baseline (Kong, Pfeiffer, Schildbach & Borrelli, IV 2015) as a Frenet MPC.
+
+A planner model, not vehicle physics: no tires, no slip beyond the geometric side-slip angle
+beta = atan(l_r tan(delta) / (l_f + l_r)) at the CoM.
+
+State x = (s, n, xi, v) (m, m, rad, m/s; v is the CoM speed, xi = psi - theta_track(s) the body
+heading error); control u = (a, delta) (m/s^2 along the velocity, front steering angle rad):
+
+    s_dot  = v cos(xi + beta) / (1 - n kappa(s))
+    n_dot  = v sin(xi + beta)
+    xi_dot = v sin(beta) / l_r - kappa(s) s_dot
+    v_dot  = a
+
+Bounds (documented choices, as usual in the literature):
+- a in [a_min, a_max]: a_max = drive torque limit 2 T_f,max / (r_w M) capped at g (about 4.4 m/s^2
+  for the berline, the paper's a_X^max(0) = 4.3), a_min = -g (friction-limited braking on mu = 1).
+- |delta| <= vehicle.steer_max_rad (30 deg) and a steering-rate bound
+  |delta_k - delta_{k-1}| <= ``steer_rate_max_radps`` * step (default 0.7 rad/s, a typical EPS rate).
+- |a_lat| = v^2 cos(beta) tan(delta) / L <= ``lateral_limit_g`` mu g, default 0.5 mu g. Without any lateral
+  bound the kinematic model corners at any speed (it has no tire saturation), and its plans are
+  not drivable. Polack, Altche, d'Andrea-Novel & de La Fortelle (IV 2017, same group as the paper)
+  show the kinematic bicycle stays consistent with a dynamic car only below about 0.5 mu g, which
+  is why this baseline is slower in corners than the constrained double integrator
+  (the paper's Fig. 8). ``lateral_limit_g=None`` removes the bound (steering bounds only).
+
+The Plan reports v_x = v cos(beta), v_y = v sin(beta), psi_dot = v sin(beta) / l_r,
+a_x = a, a_y = v^2 cos(beta) tan(delta) / L (the centripetal acceleration of the CoM, the
+quantity bounded above) and a_psi as the finite difference of psi_dot over each step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from .._errors import ParameterError
+from ..vehicle import GRAVITY_MPS2, VehicleParams
+from ._common import FrenetMPC, HorizonOptions, check_option
+from .base import Plan, PlannerState
+
+
+class KinematicBicyclePlanner(FrenetMPC):
+    """MPC on the kinematic bicycle (the paper's baseline, Kong et al. 2015)."""
+
+    name = "kinematic"
+    nx = 4
+    nu = 2
+    _guess_controls = (0.0, 0.0)
+
+    def __init__(
+        self,
+        track,
+        vehicle: VehicleParams,
+        horizon_s: float = 3.0,
+        step_s: float = 0.2,
+        *,
+        mu: float = 1.0,
+        lateral_limit_g: float | None = 0.5,
+        steer_rate_max_radps: float = 0.7,
+        v_min_mps: float = 1.0,
+        rate_weights: tuple[float, float] = (2e-3, 1.0),
+        approximation=None,
+        **options,
+    ):
+        if not isinstance(vehicle, VehicleParams):
+            raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
+        self.vehicle = vehicle
+        self.mu = check_option("mu", mu, 0.05, 2.0)
+        if lateral_limit_g is None:
+            self.ay_max_mps2 = None
+        else:
+            self.ay_max_mps2 = check_option("lateral_limit_g", lateral_limit_g, 0.05, 3.0, "(fraction of mu g)") * self.mu * GRAVITY_MPS2
+        self.steer_rate_max_radps = check_option("steer_rate_max_radps", steer_rate_max_radps, 0.01, 20.0, "rad/s")
+        self.v_min_mps = check_option("v_min_mps", v_min_mps, 0.1, 20.0, "m/s")
+        if len(rate_weights) != 2:
+            raise ParameterError("rate_weights", "must be 2 weights (a, delta)")
+        self._rate_weights = tuple(check_option("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
+        self.a_max_mps2 = min(2.0 * vehicle.torque_front_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg
+                              + 2.0 * vehicle.torque_rear_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg,
+                              self.mu * GRAVITY_MPS2)
+        self.a_min_mps2 = -self.mu * GRAVITY_MPS2
+        options.setdefault("half_width_m", vehicle.half_track_m + 0.1)
+        options.setdefault("half_length_m", 0.5 * vehicle.wheelbase_m + 0.9)
+        opts = HorizonOptions(horizon_s=horizon_s, step_s=step_s, **options)
+        lateral = 0.9 * (self.ay_max_mps2 if self.ay_max_mps2 is not None else self.mu * GRAVITY_MPS2)
+        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=0.6 * -self.a_min_mps2)
+
+    # --- model hooks -------------------------------------------------------------------------
+    def _beta(self, delta):
+        L = self.vehicle.wheelbase_m
+        return ca.atan(self.vehicle.lr_m * ca.tan(delta) / L)
+
+    def _rhs(self, x, u, kappa):
+        s, n, xi, v = (x[i] for i in range(4))
+        a, delta = u[0], u[1]
+        beta = self._beta(delta)
+        s_dot = v * ca.cos(xi + beta) / (1.0 - n * kappa)
+        return ca.vertcat(s_dot, v * ca.sin(xi + beta), v * ca.sin(beta) / self.vehicle.lr_m - kappa * s_dot, a)
+
+    def _state_bounds(self):
+        return ([-ca.inf, -ca.inf, -ca.pi / 2, self.v_min_mps], [ca.inf, ca.inf, ca.pi / 2, self.options.v_max_mps])
+
+    def _control_bounds(self):
+        d = self.vehicle.steer_max_rad
+        return ([self.a_min_mps2, -d], [self.a_max_mps2, d])
+
+    def _stage_constraints(self, x, u):
+        v, delta = x[3], u[1]
+        L = self.vehicle.wheelbase_m
+        ay = v**2 * ca.cos(self._beta(delta)) * ca.tan(delta) / L
+        if self.ay_max_mps2 is None:
+            return []
+        return [(ay, -self.ay_max_mps2, self.ay_max_mps2)]
+
+    def _rate_constraints(self, du):
+        m = self.steer_rate_max_radps * self.options.step_s
+        return [(du[1], -m, m)]
+
+    def _speed(self, x):
+        return x[3]
+
+    def _x0(self, state: PlannerState) -> np.ndarray:
+        v = max(math.hypot(state.vx_mps, state.vy_mps), self.v_min_mps)
+        return np.array([state.s_m, state.n_m, state.xi_rad, v], dtype=float)
+
+    def _cold_state_fill(self, X: np.ndarray, v: float) -> None:
+        X[1:, 3] = v
+
+    def _plan_from(self, X, U, solve_time_s, ok, status) -> Plan:
+        veh = self.vehicle
+        L = veh.wheelbase_m
+        delta = np.append(U[:, 1], U[-1, 1])
+        beta = np.arctan(veh.lr_m * np.tan(delta) / L)
+        v = X[:, 3]
+        r = v * np.sin(beta) / veh.lr_m
+        ay = v[:-1] ** 2 * np.cos(beta[:-1]) * np.tan(delta[:-1]) / L
+        apsi = np.diff(r) / self.options.step_s
+        return self._make_plan(X, U, U[:, 0], ay, apsi, v * np.cos(beta), v * np.sin(beta), r, solve_time_s, ok, status)
