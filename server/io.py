@@ -93,3 +93,49 @@ def load_approximation(path: str | os.PathLike) -> ConvexApproximation:
         return ConvexApproximation.from_dict(data)
     except ParameterError as exc:
         raise ParameterError(f"{path}: {exc.field}", exc.reason) from None
+
+
+DEFAULT_TRACK = "Spielberg"
+"""Circuit used when no track file is given (shipped in nearlimits/data/tracks, LGPL-3.0, TUM FTM)."""
+
+
+def load_track(path: str | os.PathLike | None = None):
+    """A circuit from a TUM racetrack-database CSV file, a shipped circuit name ('Monza'), or
+    None (the default circuit, Spielberg)."""
+    from nearlimits.core.track import parse_tum_csv
+
+    if path is None:
+        path = DEFAULT_TRACK
+    p = Path(path)
+    if not p.exists() and not str(path).endswith(".csv") and data_path("tracks", f"{path}.csv").exists():
+        p = data_path("tracks", f"{path}.csv")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise NearLimitsError(f"track file {str(p)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise NearLimitsError(f"track file {str(p)!r} cannot be read: {exc}") from None
+    return parse_tum_csv(text, name=p.stem)
+
+
+def load_obstacles(path: str | os.PathLike):
+    """Static obstacles from a JSON list of {"s_m", "n_m", "radius_m"} objects."""
+    from nearlimits.core.planners.base import Obstacle
+
+    data = read_json(path, "obstacles")
+    if isinstance(data, dict) and "obstacles" in data:
+        data = data["obstacles"]
+    if not isinstance(data, list):
+        raise ParameterError(f"{path}: obstacles", 'must be a JSON list of {"s_m", "n_m", "radius_m"} objects')
+    out = []
+    for i, item in enumerate(data):
+        if not isinstance(item, dict):
+            raise ParameterError(f"{path}: obstacles[{i}]", 'must be an object {"s_m", "n_m", "radius_m"}')
+        vals = {}
+        for key, lo, hi in (("s_m", -1e6, 1e6), ("n_m", -100.0, 100.0), ("radius_m", 0.01, 50.0)):
+            v = item.get(key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+                raise ParameterError(f"{path}: obstacles[{i}].{key}", f"must be a number in [{lo:g}, {hi:g}] m, got {v!r}")
+            vals[key] = float(v)
+        out.append(Obstacle(**vals))
+    return tuple(out)
