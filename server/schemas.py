@@ -1,0 +1,253 @@
+"""Every request and response model of the HTTP API, in one place.
+
+Request fields are named like the CLI flags (``vx``, ``vy``, ``mu``, ``samples``, ``seed``,
+``vehicle``) so a user moves between the two without a dictionary. Every size bound is in the
+``Field`` so that OpenAPI (/docs) shows it; the settings (``NEARLIMITS_MAX_SAMPLES`` ...) may only
+tighten these hard limits. Units: SI, radians; the unit is in each field's name or description.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, Optional, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+
+MAX_SAMPLES = 200_000
+"""Hard upper bound on envelope samples per request (the paper uses 10^5)."""
+JSON_MAX_SAMPLES = 50_000
+"""Beyond this many samples the points only come as npz (``format=npz``)."""
+MAX_LAPS = 10
+"""Hard upper bound on laps of one drive job."""
+MAX_HORIZON_S = 0.5
+"""Hard upper bound on the envelope sampling horizon T, s (the paper uses 0.1 s)."""
+MAX_OBSTACLES = 50
+
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
+TRACK_ID_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
+
+VehicleSpec = Union[
+    str,
+    dict[str, Any],
+]
+"""A preset name ("berline") or a vehicle object with VehicleParams fields (missing ones: berline)."""
+
+
+class _Request(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# ---------------------------------------------------------------- errors, health
+class ErrorItem(BaseModel):
+    field: Optional[str] = Field(None, description="Offending field (dotted path), or null when not field-specific.")
+    message: str = Field(..., description="What is wrong and the allowed range.")
+
+
+class ErrorResponse(BaseModel):
+    detail: list[ErrorItem]
+
+
+class Health(BaseModel):
+    status: Literal["ok"] = "ok"
+    version: str
+    active_requests: int = Field(..., description="Envelope/quality computations running or queued right now.")
+    jobs_queued: int
+    jobs_running: int
+    viewer: bool = Field(..., description="Whether the viser 3D views are served at /viewer/.")
+    capabilities: dict[str, bool] = Field(..., description="Which core features are installed (envelope, tracks, drive, fitting).")
+    limits: dict[str, float] = Field(..., description="This server's bounds (max_samples, max_laps, max_horizon_s, ...).")
+
+
+# ---------------------------------------------------------------- vehicles
+class VehicleSummary(BaseModel):
+    name: str
+    mass_kg: float
+    wheelbase_m: float
+    drive: str = Field(..., description="'front', 'rear' or 'all'.")
+
+
+class VehicleDetail(BaseModel):
+    name: str
+    params: dict[str, Any] = Field(..., description="All VehicleParams fields, SI units, radians.")
+    wheelbase_m: float
+    static_wheel_loads_n: list[float] = Field(..., description="FL, FR, RL, RR, N.")
+    control_lower: list[float] = Field(..., description="T_f N m, T_r N m, delta rad.")
+    control_upper: list[float] = Field(..., description="T_f N m, T_r N m, delta rad.")
+    drive: str
+
+
+# ---------------------------------------------------------------- envelope
+class EnvelopeRequest(_Request):
+    vx: float = Field(..., ge=0.5, le=100.0, description="Initial longitudinal speed v_x0, m/s.")
+    vy: float = Field(0.0, ge=-50.0, le=50.0, description="Initial lateral speed v_y0, m/s (|vy| <= vx).")
+    mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient.")
+    samples: int = Field(10_000, ge=10, le=MAX_SAMPLES, description="Number of uniformly sampled controls.")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="Random seed (same seed, same samples).")
+    vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
+    horizon_s: float = Field(0.1, ge=0.01, le=MAX_HORIZON_S, description="Constant-control horizon T, s.")
+    precision: Literal["float32", "float64"] = Field("float32", description="Floating-point precision of the rollouts.")
+    include_points: bool = Field(True, description="Return the accelerations (JSON up to the server's json_max_samples).")
+
+    @field_validator("vy")
+    @classmethod
+    def _vy_within_vx(cls, vy: float, info: ValidationInfo) -> float:
+        vx = info.data.get("vx")
+        if vx is not None and abs(vy) > vx:
+            raise ValueError(f"|vy| must be <= vx ({vx:g} m/s), got {vy:g}")
+        return vy
+
+
+class Hull(BaseModel):
+    vertices: list[list[float]] = Field(..., description="(k, 3) hull vertices: a_X m/s^2, a_Y m/s^2, a_psi rad/s^2.")
+    faces: list[list[int]] = Field(..., description="(m, 3) triangles indexing vertices.")
+
+
+class EnvelopeSummary(BaseModel):
+    n: int
+    ax_range_mps2: list[float] = Field(..., description="[min, max] of a_X, m/s^2.")
+    ay_range_mps2: list[float] = Field(..., description="[min, max] of a_Y, m/s^2.")
+    apsi_range_radps2: list[float] = Field(..., description="[min, max] of a_psi, rad/s^2.")
+    max_abs_ay_mps2: float
+    elapsed_s: float = Field(..., description="Compute time of the sampling (not of this response), s.")
+    cached: bool = Field(..., description="True when served from the cache.")
+
+
+class EnvelopeResponse(BaseModel):
+    vehicle: str
+    vx: float
+    vy: float
+    mu: float
+    samples: int
+    seed: int
+    horizon_s: float
+    summary: EnvelopeSummary
+    hull: Hull
+    accelerations: Optional[list[list[float]]] = Field(
+        None, description="(n, 3) a_X m/s^2, a_Y m/s^2, a_psi rad/s^2; null when include_points is false.")
+    units: dict[str, str]
+
+
+# ---------------------------------------------------------------- approximation
+class Approximation(BaseModel):
+    """The paper's convex approximation, with the paper's field names (eqs. (8)-(10))."""
+
+    model_config = ConfigDict(extra="forbid")
+    alpha: float = Field(..., gt=0.0, le=100.0, description="Ellipse semi-axis along a_X, m/s^2.")
+    beta: float = Field(..., gt=0.0, le=100.0, description="Ellipse semi-axis along a_Y, m/s^2.")
+    A: list[list[float]] = Field(..., min_length=1, max_length=64, description="Polytope rows over (a_X, a_Y, a_psi).")
+    b: list[float] = Field(..., min_length=1, max_length=64, description="Polytope right-hand sides (positive).")
+    ax_min: list[float] = Field(..., min_length=1, max_length=6, description="a_X^min(v) coefficients, lowest order first.")
+    ax_max: list[float] = Field(..., min_length=1, max_length=6, description="a_X^max(v) coefficients, lowest order first.")
+    v_range_mps: list[float] = Field([5.0, 40.0], min_length=2, max_length=2, description="Fitted speed range, m/s.")
+    mu: float = Field(1.0, ge=0.05, le=2.0)
+    source: str = Field("custom", max_length=200)
+
+
+class QualityRequest(_Request):
+    approximation: Optional[Approximation] = Field(None, description="Approximation to assess (null: the paper's).")
+    vx: float = Field(20.0, ge=0.5, le=100.0, description="Initial longitudinal speed v_x0, m/s.")
+    vy: float = Field(0.0, ge=-50.0, le=50.0, description="Initial lateral speed v_y0, m/s (|vy| <= vx).")
+    mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient.")
+    samples: int = Field(10_000, ge=10, le=MAX_SAMPLES, description="Envelope samples to test against.")
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
+
+    _vy_within_vx = field_validator("vy")(EnvelopeRequest._vy_within_vx.__func__)
+
+
+class QualityResponse(BaseModel):
+    vehicle: str
+    vx: float
+    vy: float
+    mu: float
+    samples: int
+    seed: int
+    coverage: float = Field(..., description="Share of sampled accelerations that satisfy every constraint.")
+    figures: dict[str, Any] = Field(..., description="Further quality figures (from core.fitting when installed).")
+    elapsed_s: float
+    cached: bool
+
+
+class FitRequest(_Request):
+    vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
+    mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient.")
+    v_min: float = Field(5.0, ge=0.5, le=100.0, description="Lowest speed of the sweep, m/s.")
+    v_max: float = Field(40.0, ge=0.5, le=100.0, description="Highest speed of the sweep, m/s.")
+    speeds: int = Field(4, ge=2, le=16, description="Number of speeds in the sweep.")
+    samples: int = Field(10_000, ge=10, le=MAX_SAMPLES, description="Envelope samples per speed.")
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+
+    @field_validator("v_max")
+    @classmethod
+    def _ordered(cls, v_max: float, info: ValidationInfo) -> float:
+        v_min = info.data.get("v_min")
+        if v_min is not None and v_max <= v_min:
+            raise ValueError(f"must be greater than v_min ({v_min:g} m/s), got {v_max:g}")
+        return v_max
+
+
+# ---------------------------------------------------------------- tracks
+class TrackSummary(BaseModel):
+    id: str
+    name: str
+    source: Literal["shipped", "uploaded"]
+    length_m: Optional[float] = Field(None, description="Centreline length, m (null when tracks support is missing).")
+
+
+class TrackDetail(BaseModel):
+    id: str
+    name: str
+    source: Literal["shipped", "uploaded"]
+    length_m: float
+    n_points: int
+    s_m: list[float] = Field(..., description="Arc length of each centreline point, m.")
+    x_m: list[float]
+    y_m: list[float]
+    w_left_m: list[float]
+    w_right_m: list[float]
+    left_edge: list[list[float]] = Field(..., description="(k, 2) X, Y of the left edge, m.")
+    right_edge: list[list[float]] = Field(..., description="(k, 2) X, Y of the right edge, m.")
+
+
+# ---------------------------------------------------------------- jobs
+class Obstacle(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    s_m: float = Field(..., ge=0.0, le=100_000.0, description="Arc length of the centre along the centreline, m.")
+    n_m: float = Field(0.0, ge=-50.0, le=50.0, description="Lateral offset of the centre, left positive, m.")
+    radius_m: float = Field(1.0, gt=0.0, le=20.0, description="Radius, m.")
+
+
+class CompareRequest(_Request):
+    track: str = Field("spielberg", pattern=TRACK_ID_PATTERN, description="Track id from GET /api/tracks.")
+    laps: int = Field(1, ge=1, le=MAX_LAPS, description="Laps to drive.")
+    obstacles: list[Obstacle] = Field([], max_length=MAX_OBSTACLES)
+    approximation: Optional[Approximation] = Field(None, description="Constraints of the 2DI planner (null: the paper's).")
+    vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
+    replan_hz: float = Field(10.0, ge=1.0, le=50.0, description="Replanning rate, Hz.")
+    max_time_s: Optional[float] = Field(None, gt=0.0, le=3600.0, description="Stop the simulation after this time, s.")
+
+
+class DriveRequest(CompareRequest):
+    planner: Literal["2di", "kinematic"] = Field("2di", description="2di: the paper's double integrator; kinematic: bicycle.")
+
+
+JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+
+
+class JobCreated(BaseModel):
+    id: str
+    kind: str
+    status: JobState
+    url: str = Field(..., description="Poll this for progress and the result.")
+
+
+class JobStatus(BaseModel):
+    id: str
+    kind: str
+    status: JobState
+    progress: float = Field(..., ge=0.0, le=1.0)
+    created_at: float = Field(..., description="Unix time, s.")
+    started_at: Optional[float] = None
+    finished_at: Optional[float] = None
+    elapsed_s: Optional[float] = None
+    error: Optional[str] = None
+    result: Optional[Any] = None
