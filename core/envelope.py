@@ -1,0 +1,264 @@
+"""Sampling the feasible accelerations of the 9-DoF model: Algorithm 1 of the paper, batched in JAX.
+
+For one initial condition (v_x0, v_y0, mu) and one vehicle, ``n`` controls u = (T_f, T_r, delta) are
+drawn uniformly from the vehicle's box U, each is held for the horizon T (0.1 s) from the paper's
+initial state and integrated by RK4 at dt = 1 ms through :func:`nearlimits.core.model.step`; a
+least-squares quadratic fit of X(t), Y(t), psi(t) over the T / dt + 1 states gives
+(a_X, a_Y, a_psi) = 2 x the leading coefficient, in the ground frame with psi_0 = 0.
+
+How it is computed (and why):
+- The quadratic fit needs no trajectory storage. On the fixed grid t_k = k dt the leading
+  least-squares coefficient is a linear functional of the samples, c_2 = sum_k w_k x_k, with weights
+  ``w`` from :func:`quadratic_fit_weights` (the row of the pseudo-inverse of the Vandermonde matrix
+  [1, t, t^2] belonging to t^2). The scan carry therefore holds the state and three running sums:
+  memory is O(batch), never (n x steps x state).
+- ``w`` is orthogonal to 1 and t, so subtracting v_x0 t_k from X_k leaves c_2 unchanged; it is done
+  to keep the summed values small (X reaches v_x0 T = 4 m at 40 m/s, the quadratic part only
+  ~0.5 m), which matters in float32.
+- Samples are integrated in batches of one fixed size (the last batch is padded), so a condition
+  compiles one XLA program; the jitted function is cached per (vehicle, substeps, dtype, batch,
+  steps, dt) and later calls in the same process pay no compile time.
+- The number of RK4 sub-steps per 1 ms step is static: :func:`substeps_for_speed` at the slowest
+  wheel speed the horizon can reach (v_x0 cos(delta_max) minus 1.5 g T of braking), so the stiff
+  wheel-spin mode stays inside RK4's stability region for every sampled control.
+- Controls are drawn with ``jax.random`` from ``seed`` in blocks of ``_DRAW_BLOCK`` (block i uses
+  ``fold_in(PRNGKey(seed), i)``): the same seed gives the same controls whatever the batch size,
+  and the first k samples of a large draw are the samples of a draw of k.
+
+Initial wheels when v_y0 != 0: as in the paper, every wheel starts at omega_i = v_x0 / r_w, i.e.
+rolling without longitudinal slip with respect to the body's x axis. It is not the free-rolling
+speed of a steered wheel (whose contact point moves at v_x0 cos(delta) + v_y0 sin(delta) along its
+own axis), so a steered control starts with a small longitudinal slip; the rear wheels start with
+the slip angle atan(v_y0 / v_x0). That is the paper's initial state, kept for comparability.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Callable, Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._errors import ParameterError
+from .model import V_STOP_MPS, check_speeds, initial_state, step, substeps_for_speed
+from .vehicle import GRAVITY_MPS2, VehicleParams
+
+MU_RANGE = (0.05, 1.5)
+"""Road friction coefficients accepted by the sampler."""
+N_SAMPLES_RANGE = (1, 10_000_000)
+"""Sample counts accepted by the sampler."""
+HORIZON_RANGE_S = (0.01, 1.0)
+"""Control-holding horizons T accepted by the sampler, s."""
+DT_RANGE_S = (1e-4, 1e-2)
+"""Integration steps accepted by the sampler, s."""
+BATCH_SIZE = 8192
+"""Rollouts integrated together in one compiled call (the last batch of a condition is padded)."""
+_BATCH_CHOICES = (2048, 4096, BATCH_SIZE)
+"""Batch sizes for large conditions; the one that pads least is used (few compiled shapes)."""
+_DRAW_BLOCK = 4096
+"""Controls drawn per PRNG fold (independent of BATCH_SIZE, so batching never changes samples)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvelopeSamples:
+    """Accelerations reached from one initial condition, with the controls that produced them."""
+
+    accel: np.ndarray
+    """(n, 3): a_X (m/s^2), a_Y (m/s^2), a_psi (rad/s^2), ground frame with psi_0 = 0."""
+    controls: np.ndarray
+    """(n, 3): T_f (N m per front wheel), T_r (N m per rear wheel), delta (rad)."""
+    vx_mps: float
+    """Initial longitudinal speed v_x0, m/s."""
+    vy_mps: float
+    """Initial lateral speed v_y0, m/s."""
+    mu: float
+    """Road friction coefficient."""
+    seed: int
+    """Seed of the control draw."""
+    horizon_s: float
+    """Time T each control is held, s."""
+    dt_s: float
+    """RK4 step, s."""
+    vehicle_name: str
+    """Name of the vehicle sampled."""
+    dtype: str = "float32"
+    """Floating-point precision of the integration."""
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.accel.shape[0])
+
+
+def quadratic_fit_weights(n_steps: int, dt_s: float) -> np.ndarray:
+    """Weights w (n_steps + 1,) with c_2 = sum_k w_k x(k dt): the t^2 coefficient of the
+    least-squares quadratic through samples x(t_k), t_k = k dt, k = 0..n_steps.
+
+    Computed in float64 on the normalised grid s = t / T (well conditioned), then rescaled.
+    """
+    if n_steps < 2:
+        raise ParameterError("horizon_s", "needs at least 2 steps of dt for a quadratic fit")
+    horizon = n_steps * dt_s
+    s = np.arange(n_steps + 1, dtype=np.float64) / n_steps
+    vander = np.stack([np.ones_like(s), s, s * s], axis=1)
+    return np.linalg.pinv(vander)[2] / horizon**2
+
+
+def fit_accelerations(t_s: np.ndarray, traj: np.ndarray) -> np.ndarray:
+    """Reference (non-streaming) form of the fit: 2 x leading coefficient of a least-squares
+    quadratic through each column of ``traj`` (k, m) sampled at times ``t_s`` (k,), s."""
+    t = np.asarray(t_s, dtype=np.float64)
+    y = np.asarray(traj, dtype=np.float64)
+    return 2.0 * np.polynomial.polynomial.polyfit(t - t[0], y, 2)[2]
+
+
+def _check_number(field: str, value, lo: float, hi: float, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
+        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}] {unit}, got {value!r}")
+    if not lo <= value <= hi:
+        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}] {unit}, got {value:g}")
+    return float(value)
+
+
+def check_condition(vx_mps, vy_mps=0.0, mu=1.0, n_samples=1, horizon_s=0.1, dt_s=1e-3, dtype="float32") -> None:
+    """Validate sampler arguments; raises StateError / ParameterError naming the bound."""
+    check_speeds(vx_mps, vy_mps)
+    _check_number("mu", mu, *MU_RANGE, "")
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)):
+        raise ParameterError("n_samples", f"must be an integer in [{N_SAMPLES_RANGE[0]}, {N_SAMPLES_RANGE[1]}], got {n_samples!r}")
+    if not N_SAMPLES_RANGE[0] <= n_samples <= N_SAMPLES_RANGE[1]:
+        raise ParameterError("n_samples", f"must be in [{N_SAMPLES_RANGE[0]}, {N_SAMPLES_RANGE[1]}], got {n_samples}")
+    _check_number("horizon_s", horizon_s, *HORIZON_RANGE_S, "s")
+    _check_number("dt_s", dt_s, *DT_RANGE_S, "s")
+    if horizon_s / dt_s < 2.0 - 1e-9:
+        raise ParameterError("horizon_s", f"must span at least 2 steps of dt = {dt_s:g} s, got {horizon_s:g} s")
+    if str(dtype) not in ("float32", "float64"):
+        raise ParameterError("dtype", f"must be 'float32' or 'float64', got {dtype!r}")
+
+
+def sampling_substeps(vehicle: VehicleParams, vx_mps: float, horizon_s: float, dt_s: float) -> int:
+    """Static RK4 sub-steps per dt for a condition: stable down to the slowest wheel speed the
+    horizon can reach (front wheel steered to delta_max, 1.5 g of braking for the whole horizon)."""
+    v_slowest = vx_mps * math.cos(vehicle.steer_max_rad) - 1.5 * GRAVITY_MPS2 * horizon_s
+    return substeps_for_speed(vehicle, max(V_STOP_MPS, v_slowest), dt_s)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_sampler(vehicle: VehicleParams, substeps: int, dtype: str, batch: int, n_steps: int, dt_s: float):
+    """jit(vmap(scan)) for one compiled shape: (batch, 3) controls -> (batch, 3) accelerations."""
+    jdtype = jnp.dtype(dtype)
+    weights = quadratic_fit_weights(n_steps, dt_s)
+    t = np.arange(n_steps + 1) * dt_s
+
+    def one(control, state0, vx0, mu):
+        # k = 0 contributes nothing: X_0 - v_x0 t_0 = Y_0 = psi_0 = 0.
+        xs = (jnp.asarray(weights[1:], jdtype), jnp.asarray(t[1:], jdtype))
+
+        def body(carry, x):
+            state, acc = carry
+            w_k, t_k = x
+            state = step(vehicle, state, control, mu, dt_s, substeps)
+            pos = jnp.stack([state[0] - vx0 * t_k, state[1], state[2]])
+            return (state, acc + w_k * pos), None
+
+        (final, acc), _ = jax.lax.scan(body, (state0, jnp.zeros(3, jdtype)), xs)
+        return 2.0 * acc
+
+    batched = jax.vmap(one, in_axes=(0, None, None, None))
+    return jax.jit(batched)
+
+
+def choose_batch(n_samples: int) -> int:
+    """Rollouts per compiled call: a power of two >= n for small n (>= 64), else whichever of
+    _BATCH_CHOICES: the largest whose padding stays within 5 % of n, else the one padding least."""
+    if n_samples <= _BATCH_CHOICES[0]:
+        return max(64, 1 << (int(n_samples) - 1).bit_length())
+    padded = {b: -(-n_samples // b) * b for b in _BATCH_CHOICES}
+    within = [b for b in _BATCH_CHOICES if padded[b] <= 1.05 * n_samples]
+    return max(within) if within else min(_BATCH_CHOICES, key=lambda b: (padded[b], -b))
+
+
+def draw_controls(vehicle: VehicleParams, n_samples: int, seed: int) -> np.ndarray:
+    """(n, 3) float64 controls uniform in the vehicle's box U, reproducible from ``seed``."""
+    lower = np.asarray(vehicle.control_lower, dtype=np.float64)
+    upper = np.asarray(vehicle.control_upper, dtype=np.float64)
+    key = jax.random.PRNGKey(int(seed))
+    blocks = []
+    for i in range(-(-n_samples // _DRAW_BLOCK)):
+        u = jax.random.uniform(jax.random.fold_in(key, i), (_DRAW_BLOCK, 3), dtype=jnp.float64)
+        blocks.append(np.asarray(u))
+    unit = np.concatenate(blocks)[:n_samples]
+    return lower + unit * (upper - lower)
+
+
+def sample_envelope(
+    vehicle: VehicleParams,
+    vx_mps: float,
+    vy_mps: float = 0.0,
+    mu: float = 1.0,
+    n_samples: int = 100_000,
+    seed: int = 0,
+    horizon_s: float = 0.1,
+    dt_s: float = 1e-3,
+    dtype: str = "float32",
+    progress: Optional[Callable[[float], None]] = None,
+) -> EnvelopeSamples:
+    """Algorithm 1: the accelerations reached by ``n_samples`` uniformly drawn constant controls.
+
+    Arguments: initial speeds v_x0 (m/s, [0.5, 100]) and v_y0 (m/s, |v_y0| <= v_x0), road friction
+    mu ([0.05, 1.5]), n_samples ([1, 10^7]), seed, horizon T (s, [0.01, 1]), RK4 step dt (s),
+    dtype 'float32' or 'float64', progress: optional callable(fraction_done) called after each batch.
+    Out-of-range arguments raise StateError / ParameterError naming the bound.
+
+    A rollout whose speed falls below V_STOP_MPS is frozen there by the model (see
+    :func:`nearlimits.core.model.step`); its accelerations stay finite.
+    """
+    check_condition(vx_mps, vy_mps, mu, n_samples, horizon_s, dt_s, dtype)
+    if not isinstance(vehicle, VehicleParams):
+        raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
+    dtype = str(dtype)
+    n_steps = int(round(horizon_s / dt_s))
+    substeps = sampling_substeps(vehicle, float(vx_mps), horizon_s, dt_s)
+    batch = choose_batch(n_samples)
+    fn = _compiled_sampler(vehicle, substeps, dtype, batch, n_steps, float(dt_s))
+
+    controls = draw_controls(vehicle, n_samples, seed).astype(dtype)
+    n_batches = -(-n_samples // batch)
+    padded = np.zeros((n_batches * batch, 3), dtype=dtype)
+    padded[:n_samples] = controls
+    state0 = initial_state(vehicle, float(vx_mps), float(vy_mps), jnp.dtype(dtype))
+    vx0 = jnp.asarray(vx_mps, dtype)
+    mu_j = jnp.asarray(mu, dtype)
+    accel = np.empty((n_batches * batch, 3), dtype=np.float64)
+    # Dispatch is asynchronous: queue the next batch before reading the previous one back.
+    pending = None
+    for b in range(n_batches):
+        out = fn(jnp.asarray(padded[b * batch:(b + 1) * batch]), state0, vx0, mu_j)
+        if pending is not None:
+            pb, pout = pending
+            accel[pb * batch:(pb + 1) * batch] = np.asarray(pout)
+            if progress is not None:
+                progress(b / n_batches)
+        pending = (b, out)
+    pb, pout = pending
+    accel[pb * batch:(pb + 1) * batch] = np.asarray(pout)
+    if progress is not None:
+        progress(1.0)
+    accel = accel[:n_samples]
+    if not np.all(np.isfinite(accel)):
+        raise RuntimeError("non-finite acceleration in the envelope sampler: please report this as a bug")
+    return EnvelopeSamples(
+        accel=accel, controls=controls.astype(np.float64), vx_mps=float(vx_mps), vy_mps=float(vy_mps),
+        mu=float(mu), seed=int(seed), horizon_s=float(horizon_s), dt_s=float(dt_s),
+        vehicle_name=vehicle.name, dtype=dtype,
+    )
+
+
+__all__ = [
+    "EnvelopeSamples", "sample_envelope", "quadratic_fit_weights", "fit_accelerations", "draw_controls",
+    "check_condition", "sampling_substeps", "MU_RANGE", "N_SAMPLES_RANGE", "HORIZON_RANGE_S", "BATCH_SIZE",
+]
