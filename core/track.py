@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 from scipy.interpolate import CubicSpline, splev, splprep
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
 from ._errors import TrackError
@@ -32,6 +33,19 @@ MIN_RADIUS_M = 4.0
 """Tighter centreline radii than this are not a circuit (or a digitisation error)."""
 MIN_POINTS = 10
 """Fewest centreline points accepted."""
+
+
+def _uniform_resample(curve, n_dense: int, step_m: float):
+    """Sample a closed parametric curve u in [0, 1] -> [x, y, *others] at a uniform arc-length step."""
+    u = np.linspace(0.0, 1.0, n_dense + 1)
+    xy = curve(u)
+    seg = np.hypot(np.diff(xy[0]), np.diff(xy[1]))
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    length = float(arc[-1])
+    k = max(MIN_POINTS, int(round(length / step_m)))
+    s_grid = np.arange(k) * (length / k)
+    cols = [np.asarray(c, dtype=float) for c in curve(np.interp(s_grid, arc, u))]
+    return s_grid, cols, length
 
 
 def _segments_cross(p: np.ndarray, q: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -121,12 +135,13 @@ class Track:
         name: str = "track",
         *,
         step_m: float = 1.0,
-        smoothing_m: float = 0.05,
+        smoothing_m: float = 2.0,
     ) -> "Track":
         """Smooth, resample and validate a closed centreline given as raw points (m).
 
-        ``step_m``: arc-length step of the stored samples; ``smoothing_m``: RMS distance the
-        smoothing spline may move each input point (0 = interpolate exactly).
+        ``step_m``: arc-length step of the stored samples; ``smoothing_m``: standard deviation (m of
+        arc length) of the periodic Gaussian filter applied to the interpolated centreline and
+        widths (0 = interpolate the points exactly).
         """
         cols = {"x_m": x_m, "y_m": y_m, "w_tr_right_m": w_right_m, "w_tr_left_m": w_left_m}
         arrs = {}
@@ -164,18 +179,20 @@ class Track:
             )
 
         try:
-            tck, _ = splprep([x, y, wr, wl], s=len(x) * smoothing_m**2, per=1, k=3, quiet=2)
+            # per=1 ignores the last point (taken as the repeat of the first): close the loop
+            closed = [np.append(c, c[0]) for c in (x, y, wr, wl)]
+            tck, _ = splprep(closed, s=0.0, per=1, k=3, quiet=2)
         except Exception as exc:  # scipy raises several types on degenerate input
             raise TrackError(f"{name}: centreline cannot be fitted by a closed spline: {exc}") from None
-        u_dense = np.linspace(0.0, 1.0, 20 * len(x) + 1)
-        dx, dy = splev(u_dense, tck, der=1)[:2]
-        speed = np.hypot(dx, dy)
-        arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u_dense))])
-        length = float(arc[-1])
-        k = max(MIN_POINTS, int(round(length / step_m)))
-        s_grid = np.arange(k) * (length / k)
-        u_grid = np.interp(s_grid, arc, u_dense)
-        xs, ys, wrs, wls = (np.asarray(c) for c in splev(u_grid, tck))
+        s_grid, cols, length = _uniform_resample(lambda u: splev(u, tck), 20 * len(x), step_m)
+        if smoothing_m > 0.0:
+            # periodic Gaussian filter: a circle only shrinks by sigma^2 / (2 R) and keeps a constant
+            # curvature, where a knot-reducing smoothing spline makes curvature ripple
+            sigma = smoothing_m / (length / len(s_grid))
+            cols = [gaussian_filter1d(c, sigma, mode="wrap") for c in cols]
+            spl = [CubicSpline(np.append(s_grid, length), np.append(c, c[0]), bc_type="periodic") for c in cols]
+            s_grid, cols, length = _uniform_resample(lambda u: [f(u * length) for f in spl], 4 * len(s_grid), step_m)
+        xs, ys, wrs, wls = cols
         return cls._finish(name, s_grid, xs, ys, wrs, wls, length)
 
     @classmethod
