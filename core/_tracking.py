@@ -1,0 +1,273 @@
+"""Low-level tracking controller: turns a planned path and speed profile into wheel torques and steering.
+
+The planners (``core.planners``) output a trajectory in Frenet coordinates; the closed loop turns
+it into a dense Cartesian reference (:class:`Reference`) and this module follows it on the 9-DoF
+plant (``core.model``), stepped at 1 ms inside one jitted ``lax.scan`` per replanning period.
+
+Design (a vehicle-control engineer's textbook controller, every gain documented in
+:class:`TrackingGains`):
+
+- **Tracking by arc length, not by time.** At every 1 ms step the car's CoM is projected onto the
+  reference polyline; path heading, curvature, planned speed and planned longitudinal acceleration
+  are read at that point. The plan is replanned every 0.1 s from the measured state, so along-track
+  lag never accumulates, and a car slightly behind its plan does not chase a time-indexed point.
+- **Steering** = kinematic + understeer feedforward, ``delta_ff = (L + K_us v^2) kappa`` with the
+  linear understeer gradient ``K_us = M/L (l_r/C_f - l_f/C_r)`` computed from the tire's cornering
+  stiffness at the static loads, plus state feedback on the lateral error ``e`` (left positive) and
+  the course error ``e_chi = psi + atan(v_y/v_x) - psi_path`` (course, not yaw: a cornering car
+  carries side-slip, and the lateral error grows with the velocity direction, not with psi). The
+  gains place the poles of the kinematic lateral-error dynamics ``e'' = v^2/(L + K_us v^2) delta``
+  at natural frequency ``omega_n`` and damping ``zeta`` at every speed (gain scheduling), plus a
+  small integral on ``e`` (clamped) to remove the offset of tire saturation in long corners.
+- **Longitudinal** = feedforward ``M a_x,plan`` + drag + rolling resistance + proportional speed
+  feedback, turned into wheel torques. The steered front tires' lateral force has a component
+  ``-F_yf sin(delta)`` against the motion: it is compensated. Drive torque goes to the driven axles
+  in the ratio of their torque limits; braking is split by the dynamic axle loads (electronic brake
+  force distribution), each axle capped by what its tires can still transmit beside the lateral
+  force they carry (friction circle with a 0.9 margin), the unrealisable remainder moved to the
+  other axle. A wheel-slip limiter (ABS/traction control) scales an axle's torque down when its
+  worst wheel's slip ratio exceeds ``slip_soft`` (to zero at ``slip_hard``).
+- Everything is clipped to the vehicle's control box (``control_lower``/``control_upper``).
+
+The controller uses only what a car measures (state: pose, velocities, wheel speeds) and the plan;
+it never calls the tire model online. Its parameters (axle cornering stiffness) are computed once
+from the vehicle's tire.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .model import IOMEGA, IPSI, IVX, IVY, IX, IY, IYAW, derivatives, step
+from .tire import magic_formula_forces
+from .vehicle import GRAVITY_MPS2, VehicleParams
+
+REF_FIELDS = ("x_m", "y_m", "heading_rad", "kappa_1pm", "v_mps", "ax_mps2")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackingGains:
+    """Gains of the low-level controller (all SI)."""
+
+    omega_n_radps: float = 1.6
+    """Natural frequency of the lateral-error loop, rad/s: well below the yaw/tire modes (~2-3 Hz
+    at speed), above the 10 Hz replanning's correction rate (a new plan every 0.1 s)."""
+    zeta: float = 0.9
+    """Damping ratio of the lateral-error loop (little overshoot on a corner exit)."""
+    integral_rate_1ps: float = 0.25
+    """Integral action as a fraction of the lateral gain per second: the integral's steer grows by
+    k_e * integral_rate * e per second (its corner frequency, 0.25 rad/s, sits far below omega_n)."""
+    integral_limit_rad: float = 0.03
+    """Clamp on the integral's steer contribution, rad (anti-windup)."""
+    speed_gain_1ps: float = 2.0
+    """Speed-error feedback, (m/s^2) per (m/s): a 0.5 s time constant on speed errors."""
+    preview_s: float = 0.15
+    """The curvature feedforward is read this far ahead along the reference (in the plan's time):
+    steering -> slip angle -> lateral force takes about 0.1-0.2 s to build, and every new plan
+    starts from the measured state assuming its lateral acceleration is available at once."""
+    v_floor_mps: float = 5.0
+    """Speed below which the scheduled lateral gains stop growing, m/s."""
+    friction_estimate: float = 0.95
+    """Friction the force distribution assumes (the tire's peak is 0.94-1.2), dimensionless."""
+    slip_soft: float = 0.10
+    """Slip ratio magnitude where the slip limiter starts reducing an axle's torque."""
+    slip_hard: float = 0.20
+    """Slip ratio magnitude where the slip limiter has removed all of an axle's torque."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    """A dense reference path (arrays of equal length M, numpy float64)."""
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    heading_rad: np.ndarray
+    """Path tangent (course) angle, unwrapped, rad."""
+    kappa_1pm: np.ndarray
+    """Signed path curvature, 1/m (left turn positive)."""
+    v_mps: np.ndarray
+    """Planned speed, m/s."""
+    ax_mps2: np.ndarray
+    """Planned longitudinal (body-frame CoM) acceleration, m/s^2."""
+
+    def stacked(self) -> np.ndarray:
+        """(6, M) array in REF_FIELDS order, the layout the jitted loop takes."""
+        return np.stack([np.asarray(getattr(self, f), float) for f in REF_FIELDS])
+
+
+def reference_from_samples(x_m, y_m, v_mps, ax_mps2, dt_s: float) -> Reference:
+    """Build a reference from a path sampled uniformly in time (spacing dt_s, s).
+
+    Heading and curvature come from central differences of the (smooth) samples.
+    """
+    x = np.asarray(x_m, float)
+    y = np.asarray(y_m, float)
+    dx, dy = np.gradient(x, dt_s, edge_order=2), np.gradient(y, dt_s, edge_order=2)
+    ddx, ddy = np.gradient(dx, dt_s, edge_order=2), np.gradient(dy, dt_s, edge_order=2)
+    speed = np.maximum(np.hypot(dx, dy), 1e-3)
+    heading = np.unwrap(np.arctan2(dy, dx))
+    kappa = (dx * ddy - dy * ddx) / speed**3
+    return Reference(x, y, heading, kappa, np.asarray(v_mps, float), np.asarray(ax_mps2, float))
+
+
+def axle_cornering_stiffness(vehicle: VehicleParams) -> tuple[float, float]:
+    """Front and rear axle cornering stiffness at the static loads, N/rad (two tires each)."""
+    fzf, _, fzr, _ = vehicle.static_wheel_loads_n
+    a = 1e-3
+    out = []
+    for fz in (fzf, fzr):
+        _, fy_p = magic_formula_forces(jnp.asarray(0.0), jnp.asarray(a), jnp.asarray(fz), 1.0, vehicle.tire)
+        _, fy_m = magic_formula_forces(jnp.asarray(0.0), jnp.asarray(-a), jnp.asarray(fz), 1.0, vehicle.tire)
+        out.append(2.0 * abs(float(fy_p - fy_m)) / (2 * a))
+    return out[0], out[1]
+
+
+@functools.lru_cache(maxsize=16)
+def understeer_gradient(vehicle: VehicleParams) -> float:
+    """Linear understeer gradient K_us = M/L (l_r/C_f - l_f/C_r), rad per (m/s^2)."""
+    cf, cr = axle_cornering_stiffness(vehicle)
+    return vehicle.mass_kg / vehicle.wheelbase_m * (vehicle.lr_m / cf - vehicle.lf_m / cr)
+
+
+def _project(ref, x, y):
+    """Closest point of the reference polyline to (x, y): (index k, fraction lam) on segment k..k+1."""
+    rx, ry = ref[0], ref[1]
+    m = rx.shape[0]
+    d2 = (rx - x) ** 2 + (ry - y) ** 2
+    i = jnp.argmin(d2)
+    i_next = jnp.minimum(i + 1, m - 1)
+    ahead = (x - rx[i]) * (rx[i_next] - rx[i]) + (y - ry[i]) * (ry[i_next] - ry[i])
+    k = jnp.clip(jnp.where(ahead >= 0.0, i, i - 1), 0, m - 2)
+    sx, sy = rx[k + 1] - rx[k], ry[k + 1] - ry[k]
+    lam = jnp.clip(((x - rx[k]) * sx + (y - ry[k]) * sy) / jnp.maximum(sx * sx + sy * sy, 1e-12), 0.0, 1.0)
+    return k, lam
+
+
+def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state, ref, integral, mu_dt,
+                ref_dt_s: float = 0.01):
+    """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
+
+    ``mu_dt`` = controller period dt (s) for the integral; ``ref_dt_s`` the time spacing of the
+    reference samples (s), used for the feedforward's preview.
+    """
+    x, y, psi = state[IX], state[IY], state[IPSI]
+    vx, vy, r = state[IVX], state[IVY], state[IYAW]
+    k, lam = _project(ref, x, y)
+    at = lambda row: ref[row, k] + lam * (ref[row, k + 1] - ref[row, k])  # noqa: E731
+    xr, yr, hr, kappa, v_ref, ax_ref = (at(j) for j in range(6))
+    m_ref = ref.shape[1]
+    pos = jnp.clip(k + lam + gains.preview_s / ref_dt_s, 0.0, m_ref - 1.0)
+    kp = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m_ref - 2)
+    kappa_ff = ref[3, kp] + (pos - kp) * (ref[3, kp + 1] - ref[3, kp])
+    e = -(x - xr) * jnp.sin(hr) + (y - yr) * jnp.cos(hr)
+    chi = psi + jnp.arctan2(vy, jnp.maximum(vx, 0.1))
+    e_chi = jnp.arctan2(jnp.sin(chi - hr), jnp.cos(chi - hr))
+
+    # ---- steering: feedforward + pole placement on e'' = v^2/(L + K_us v^2) delta ----
+    L = vehicle.wheelbase_m
+    v = jnp.maximum(vx, gains.v_floor_mps)
+    eff_len = L + k_us * vx * vx
+    k_e = eff_len * gains.omega_n_radps**2 / (v * v)
+    k_chi = 2.0 * gains.zeta * gains.omega_n_radps * eff_len / v
+    # ``integral`` holds the integral's steer contribution, rad (clamped: anti-windup).
+    integral = jnp.clip(integral - gains.integral_rate_1ps * k_e * e * mu_dt, -gains.integral_limit_rad,
+                        gains.integral_limit_rad)
+    delta_ff = eff_len * kappa_ff
+    delta = delta_ff - k_e * e - k_chi * e_chi + integral
+    delta = jnp.clip(delta, -vehicle.steer_max_rad, vehicle.steer_max_rad)
+
+    # ---- longitudinal: force demand ----
+    m, rw, h, g = vehicle.mass_kg, vehicle.wheel_radius_m, vehicle.cog_height_m, GRAVITY_MPS2
+    a_cmd = ax_ref + gains.speed_gain_1ps * (v_ref - vx)
+    ay_est = vx * vx * kappa
+    drag = 0.5 * vehicle.air_density_kgpm3 * vehicle.drag_area_m2 * vx * jnp.abs(vx)
+    rolling = vehicle.tire.qsy1 * m * g
+    f_total = m * a_cmd + drag + rolling  # body-frame force the tires must give, N
+    fyf = m * ay_est * vehicle.lr_m / L   # front axle lateral force the turn needs, N
+    fyr = m * ay_est * vehicle.lf_m / L
+    fzf = m * (g * vehicle.lr_m - h * a_cmd) / L
+    fzr = m * (g * vehicle.lf_m + h * a_cmd) / L
+    mu_e = gains.friction_estimate
+    cap_f = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzf) ** 2 - fyf**2, 0.0))
+    cap_r = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzr) ** 2 - fyr**2, 0.0))
+
+    # Drive: split by the axles' torque limits (front-wheel drive: all front).
+    tmax_f, tmax_r = vehicle.torque_front_max_nm, vehicle.torque_rear_max_nm
+    share_drive_f = tmax_f / max(tmax_f + tmax_r, 1e-9)
+    # Brake: split by the dynamic axle loads, each capped by its friction remainder.
+    share_brake_f = jnp.clip(fzf / (fzf + fzr), 0.0, 1.0)
+    share_f = jnp.where(f_total >= 0.0, share_drive_f, share_brake_f)
+    ff_raw = f_total * share_f
+    fr_raw = f_total - ff_raw
+    ff = jnp.clip(ff_raw, -cap_f, cap_f)
+    fr = jnp.clip(fr_raw, -cap_r, cap_r)
+    # Move what one axle cannot transmit to the other (braking only: drive goes where the motor is).
+    braking = f_total < 0.0
+    fr = jnp.where(braking, jnp.clip(fr + (ff_raw - ff), -cap_r, cap_r), fr)
+    ff = jnp.where(braking, jnp.clip(ff + (fr_raw - jnp.clip(fr_raw, -cap_r, cap_r)), -cap_f, cap_f), ff)
+    # Steered front wheels: F_x,body = F_xw cos(delta) - F_yw sin(delta).
+    ffw = (ff + fyf * jnp.sin(delta)) / jnp.cos(delta)
+    inertia = vehicle.wheel_inertia_kgm2 * a_cmd / rw  # torque to spin each wheel up with the car
+    t_f = 0.5 * ffw * rw + inertia
+    t_r = 0.5 * fr * rw + inertia
+
+    # Slip limiter (ABS / traction control) from the wheel-speed sensors.
+    omega = state[IOMEGA]
+    cs, sn = jnp.cos(delta), jnp.sin(delta)
+    lw = vehicle.half_track_m
+    vxw = jnp.stack([
+        (vx + r * lw) * cs + (vy + r * vehicle.lf_m) * sn,
+        (vx - r * lw) * cs + (vy + r * vehicle.lf_m) * sn,
+        vx + r * lw,
+        vx - r * lw,
+    ])
+    slip = jnp.abs(rw * omega - vxw) / jnp.maximum(jnp.abs(vxw), 1.0)
+    span = gains.slip_hard - gains.slip_soft
+    scale_f = jnp.clip((gains.slip_hard - jnp.maximum(slip[0], slip[1])) / span, 0.0, 1.0)
+    scale_r = jnp.clip((gains.slip_hard - jnp.maximum(slip[2], slip[3])) / span, 0.0, 1.0)
+    t_f = t_f * scale_f
+    t_r = t_r * scale_r
+
+    lo, hi = vehicle.control_lower, vehicle.control_upper
+    t_f = jnp.clip(t_f, lo[0], hi[0])
+    t_r = jnp.clip(t_r, lo[1], hi[1])
+    control = jnp.stack([t_f, t_r, delta])
+    return control, integral, jnp.stack([e, e_chi])
+
+
+LOG_FIELDS = ("lateral_error_m", "course_error_rad", "ax_mps2", "ay_mps2")
+"""Per-step diagnostics the period integrator returns beside states and controls."""
+
+
+@functools.partial(jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s"))
+def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0, integral0, ref, mu,
+               n_steps: int, dt_s: float = 1e-3, ref_dt_s: float = 0.01):
+    """Integrate the plant n_steps of dt_s (s) with the controller in the loop (both at dt_s).
+
+    Returns (final state, final integral, states (n_steps, 14) after each step, controls
+    (n_steps, 3) applied during each step, logs (n_steps, 4) in LOG_FIELDS order: lateral and
+    course errors at the start of the step, physical body-frame CoM accelerations during it).
+    """
+    ref = jnp.asarray(ref, state0.dtype)
+    mu = jnp.asarray(mu, state0.dtype)
+
+    def body(carry, _):
+        s, integ = carry
+        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s)
+        d = derivatives(vehicle, s, u, mu)
+        ax = d[IVX] - s[IYAW] * s[IVY]
+        ay = d[IVY] + s[IYAW] * s[IVX]
+        s_next = step(vehicle, s, u, mu, dt_s)
+        return (s_next, integ), (s_next, u, jnp.concatenate([diag, jnp.stack([ax, ay])]))
+
+    (s_end, integ_end), (states, controls, logs) = jax.lax.scan(body, (state0, integral0), None, length=n_steps)
+    return s_end, integ_end, states, controls, logs
+
+
+__all__ = ["TrackingGains", "Reference", "reference_from_samples", "understeer_gradient",
+           "axle_cornering_stiffness", "control_law", "run_period", "LOG_FIELDS", "REF_FIELDS"]
