@@ -1,0 +1,477 @@
+"""The envelope view: the sampled (a_X, a_Y, a_psi) cloud, its hull and the convex approximation.
+
+Scene axes: x = a_X (m/s^2), y = a_Y (m/s^2), z = a_psi (rad/s^2), all drawn at SCENE_SCALE scene
+units per data unit so the cloud spans about +-1 (viser's default camera frames that).
+
+Per browser tab an :class:`EnvelopePanel` owns its sliders (client.gui) and its scene nodes
+(client.scene); sampling runs on the panel's own worker thread, never on viser's callback
+thread, so the page stays live while 2x10^4 rollouts run. A slider move is debounced, then a
+coarse cloud (COARSE_SAMPLES) is drawn first and the full one replaces it; each says how long it
+took.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import io
+import threading
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from . import _scene
+
+SCENE_SCALE = 0.1
+"""Scene units per m/s^2 (and per rad/s^2 along a_psi)."""
+COARSE_SAMPLES = 2_000
+"""Sample count of the fast first answer after a slider move."""
+DEFAULT_SAMPLES = 20_000
+"""Sample count of the full answer."""
+DEBOUNCE_S = 0.12
+"""Quiet time after the last slider event before sampling starts, s."""
+COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw acceleration")
+"""What the point colours show."""
+APSI_BOX_RADPS2 = 40.0
+"""|a_psi| bound added to the approximation's half-spaces so the drawn solid is closed even for an
+approximation without a_psi rows, rad/s^2 (far outside the paper's polytope, |a_psi| < 10)."""
+
+Sampler = Callable[..., Any]
+"""sample_envelope(vehicle, vx_mps, vy_mps=, mu=, n_samples=, seed=) -> EnvelopeSamples."""
+
+
+def default_sampler() -> Sampler:
+    """The project's envelope sampler (nearlimits.core.envelope.sample_envelope)."""
+    from nearlimits.core.envelope import sample_envelope
+
+    return sample_envelope
+
+
+def hull_3d(accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Convex hull (vertices, faces) of the cloud, via nearlimits.core.geometry."""
+    try:
+        from nearlimits.core.geometry import convex_hull_3d
+    except ImportError:  # geometry module not installed yet: qhull directly gives the same hull
+        from scipy.spatial import ConvexHull
+
+        h = ConvexHull(np.asarray(accel, dtype=float))
+        used = np.unique(h.simplices)
+        remap = np.full(len(accel), -1)
+        remap[used] = np.arange(len(used))
+        return np.asarray(accel, dtype=float)[used], remap[h.simplices]
+    return convex_hull_3d(accel)
+
+
+# --------------------------------------------------------------------------------------------
+# Pure geometry and colouring (tested without a browser)
+
+
+def approximation_halfspaces(approx, vx_mps: float, n_ellipse: int = 72) -> np.ndarray:
+    """Half-spaces [n | c] with n . (a_X, a_Y, a_psi) + c <= 0 describing the approximation at v_x.
+
+    The ellipse cylinder becomes the n_ellipse chords of an inscribed polygon (never larger than
+    the true set); the a_X bounds are evaluated at vx_mps; the polytope rows are used as they are.
+    """
+    theta = np.linspace(0.0, 2.0 * np.pi, n_ellipse, endpoint=False)
+    px = approx.alpha_mps2 * np.cos(theta)
+    py = approx.beta_mps2 * np.sin(theta)
+    qx, qy = np.roll(px, -1), np.roll(py, -1)
+    nx, ny = qy - py, -(qx - px)  # outward normal of each chord (counter-clockwise polygon)
+    c = -(nx * px + ny * py)
+    rows = [np.column_stack([nx, ny, np.zeros_like(nx), c])]
+    rows.append(np.array([[-1.0, 0.0, 0.0, float(approx.ax_min(vx_mps))], [1.0, 0.0, 0.0, -float(approx.ax_max(vx_mps))]]))
+    A = np.asarray(approx.A, dtype=float)
+    rows.append(np.column_stack([A, -np.asarray(approx.b, dtype=float)]))
+    rows.append(np.array([[0.0, 0.0, 1.0, -APSI_BOX_RADPS2], [0.0, 0.0, -1.0, -APSI_BOX_RADPS2]]))
+    hs = np.concatenate(rows)
+    norms = np.linalg.norm(hs[:, :3], axis=1)
+    return hs / norms[:, None]
+
+
+def approximation_mesh(approx, vx_mps: float, n_ellipse: int = 72) -> tuple[np.ndarray, np.ndarray] | None:
+    """Surface (vertices (k,3), faces (m,3)) of the convex approximation at v_x, or None if empty.
+
+    Built by intersecting the half-spaces (scipy's HalfspaceIntersection, from the Chebyshev
+    centre, the point deepest inside) and taking the hull of the corners.
+    """
+    from scipy.optimize import linprog
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    hs = approximation_halfspaces(approx, vx_mps, n_ellipse)
+    normals, offsets = hs[:, :3], hs[:, 3]
+    # max r  s.t.  n_i . x + r |n_i| <= -c_i  (|n_i| = 1 after normalisation)
+    res = linprog(
+        c=[0.0, 0.0, 0.0, -1.0],
+        A_ub=np.column_stack([normals, np.ones(len(hs))]),
+        b_ub=-offsets,
+        bounds=[(None, None)] * 3 + [(0.0, None)],
+        method="highs",
+    )
+    if not res.success or res.x[3] <= 1e-6:
+        return None
+    inner = res.x[:3]
+    corners = HalfspaceIntersection(hs, inner).intersections
+    hull = ConvexHull(corners)
+    used = np.unique(hull.simplices)
+    remap = np.full(len(corners), -1)
+    remap[used] = np.arange(len(used))
+    vertices = corners[used]
+    return vertices, _scene.outward_faces(vertices, remap[hull.simplices])
+
+
+def shadow_polygon(points_2d: np.ndarray) -> np.ndarray:
+    """Closed convex outline (k+1, 2) of 2D points: a convex solid's projection is this outline."""
+    from scipy.spatial import ConvexHull
+
+    p = np.asarray(points_2d, dtype=float)
+    h = ConvexHull(p)
+    ring = p[h.vertices]
+    return np.vstack([ring, ring[:1]])
+
+
+def point_colors(samples, mode: str) -> tuple[np.ndarray, str]:
+    """uint8 RGB per sample and a legend line (quantity, unit, range) for the chosen mode."""
+    accel = np.asarray(samples.accel, dtype=float)
+    controls = np.asarray(samples.controls, dtype=float)
+    if mode == "steering angle":
+        deg = np.degrees(controls[:, 2])
+        lo, hi = _scene.symmetric_range(deg)
+        return _scene.colormap(deg, lo, hi, "coolwarm"), f"steering angle δ, deg: blue {lo:.0f} … red {hi:+.0f}"
+    if mode == "front torque":
+        t = controls[:, 0]
+        lo, hi = _scene.symmetric_range(t)
+        return _scene.colormap(t, lo, hi, "coolwarm"), f"front torque T_f per wheel, N m: blue {lo:.0f} (braking) … red {hi:+.0f}"
+    if mode == "rear torque":
+        t = controls[:, 1]
+        return _scene.colormap(t, None, None, "viridis"), f"rear torque T_r per wheel, N m: purple {t.min():.0f} … yellow {t.max():.0f}"
+    if mode == "density":
+        d = _scene.local_density(accel)
+        return _scene.colormap(np.log1p(d), None, None, "viridis"), f"local density (log points per cell): purple sparse … yellow {d.max():.0f} per cell"
+    if mode == "yaw acceleration":
+        lo, hi = _scene.symmetric_range(accel[:, 2])
+        return _scene.colormap(accel[:, 2], lo, hi, "coolwarm"), f"a_ψ, rad/s²: blue {lo:.1f} … red {hi:+.1f}"
+    raise ValueError(f"unknown colour mode {mode!r}; choose from {COLOR_MODES}")
+
+
+PROJECTIONS = (
+    (0, 1, "a_X [m/s²]", "a_Y [m/s²]"),
+    (1, 2, "a_Y [m/s²]", "a_ψ [rad/s²]"),
+    (0, 2, "a_X [m/s²]", "a_ψ [rad/s²]"),
+)
+
+
+def _raster(x: np.ndarray, y: np.ndarray, rgb: np.ndarray, extent: tuple[float, float, float, float], size: int = 220) -> np.ndarray:
+    """Paint each point's colour into a size x size white image (one pixel per point).
+
+    Rasterising in numpy instead of a matplotlib scatter keeps a 10^5-point panel under 10 ms.
+    """
+    x0, x1, y0, y1 = extent
+    img = np.full((size, size, 3), 255, np.uint8)
+    i = np.clip(((y1 - y) / (y1 - y0) * (size - 1)).astype(int), 0, size - 1)
+    j = np.clip(((x - x0) / (x1 - x0) * (size - 1)).astype(int), 0, size - 1)
+    img[i, j] = rgb
+    return img
+
+
+def projection_image(accel: np.ndarray, colors: np.ndarray, approx_vertices: np.ndarray | None, title: str = "") -> np.ndarray:
+    """The three 2D projections as one RGB image (matplotlib Agg), with the approximation's outline."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(3.3, 7.6), dpi=100)
+    axes = fig.subplots(3, 1)
+    for ax, (i, j, xl, yl) in zip(axes, PROJECTIONS):
+        ring = None
+        if approx_vertices is not None and len(approx_vertices) >= 3:
+            ring = shadow_polygon(approx_vertices[:, [i, j]])
+        both_x = accel[:, i] if ring is None else np.concatenate([accel[:, i], ring[:, 0]])
+        both_y = accel[:, j] if ring is None else np.concatenate([accel[:, j], ring[:, 1]])
+        pad_x = 0.05 * (np.ptp(both_x) or 1.0)
+        pad_y = 0.05 * (np.ptp(both_y) or 1.0)
+        extent = (both_x.min() - pad_x, both_x.max() + pad_x, both_y.min() - pad_y, both_y.max() + pad_y)
+        ax.imshow(_raster(accel[:, i], accel[:, j], colors, extent), extent=extent, aspect="auto", interpolation="nearest")
+        if ring is not None:
+            ax.plot(ring[:, 0], ring[:, 1], color="black", lw=1.0)
+        ax.set_xlabel(xl, fontsize=8, labelpad=1)
+        ax.set_ylabel(yl, fontsize=8, labelpad=1)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    if title:
+        axes[0].set_title(title, fontsize=8)
+    fig.subplots_adjust(left=0.2, right=0.97, top=0.96, bottom=0.06, hspace=0.35)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="raw", dpi=100)
+    w, h = fig.canvas.get_width_height()
+    return np.frombuffer(buf.getvalue(), dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
+
+
+# --------------------------------------------------------------------------------------------
+# Shared result cache and sampling
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvelopeQuery:
+    """One sampling condition (what the sliders say)."""
+
+    vehicle: str
+    vx_mps: float
+    vy_mps: float
+    mu: float
+    n_samples: int
+    seed: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvelopeResult:
+    """Samples plus their hull, with how long each step took (s)."""
+
+    query: EnvelopeQuery
+    samples: Any
+    hull_vertices: np.ndarray
+    hull_faces: np.ndarray
+    sample_time_s: float
+    hull_time_s: float
+
+
+class EnvelopeCache:
+    """Thread-safe LRU of results shared by every tab; one sampling at a time on this machine."""
+
+    def __init__(self, sampler: Sampler | None = None, vehicles: Callable[[str], Any] | None = None, size: int = 24):
+        self._sampler = sampler
+        self._vehicles = vehicles
+        self._size = size
+        self._lock = threading.Lock()
+        self._compute_lock = threading.Lock()
+        self._items: collections.OrderedDict[EnvelopeQuery, EnvelopeResult] = collections.OrderedDict()
+
+    def _vehicle(self, name: str):
+        if self._vehicles is not None:
+            return self._vehicles(name)
+        from nearlimits.core import preset
+
+        return preset(name)
+
+    def get(self, q: EnvelopeQuery) -> EnvelopeResult:
+        with self._lock:
+            if q in self._items:
+                self._items.move_to_end(q)
+                return self._items[q]
+        with self._compute_lock:
+            with self._lock:
+                if q in self._items:
+                    return self._items[q]
+            sampler = self._sampler or default_sampler()
+            t0 = time.perf_counter()
+            samples = sampler(self._vehicle(q.vehicle), q.vx_mps, vy_mps=q.vy_mps, mu=q.mu, n_samples=q.n_samples, seed=q.seed)
+            t1 = time.perf_counter()
+            hv, hf = hull_3d(np.asarray(samples.accel, dtype=float))
+            t2 = time.perf_counter()
+        result = EnvelopeResult(q, samples, np.asarray(hv, dtype=float), _scene.outward_faces(hv, hf), t1 - t0, t2 - t1)
+        with self._lock:
+            self._items[q] = result
+            while len(self._items) > self._size:
+                self._items.popitem(last=False)
+        return result
+
+
+# --------------------------------------------------------------------------------------------
+# Scene and per-tab panel
+
+
+class EnvelopeScene:
+    """The envelope's scene nodes under one root of a (client's) scene."""
+
+    def __init__(self, scene, root: str = "/envelope"):
+        self.scene = scene
+        self.root = root
+        self.frame = scene.add_frame(root, show_axes=False)
+        _scene.add_axes(scene, f"{root}/axes", 12.0, SCENE_SCALE, ("a_X [m/s²]", "a_Y [m/s²]", "a_ψ [rad/s²]"), ticks=(-10.0, -5.0, 5.0, 10.0))
+        self.cloud = None
+        self.hull = None
+        self.hull_wire = None
+        self.approx = None
+
+    def set_visible(self, visible: bool) -> None:
+        self.frame.visible = visible
+
+    def draw(self, accel: np.ndarray, colors: np.ndarray, hull_v, hull_f, approx_mesh, show_hull: bool, show_approx: bool, point_size: float) -> None:
+        s = SCENE_SCALE
+        self.cloud = self.scene.add_point_cloud(
+            f"{self.root}/cloud", points=(accel * s).astype(np.float32), colors=colors, point_size=point_size, point_shape="circle"
+        )
+        if hull_v is not None and len(hull_f):
+            edges = _scene.mesh_edges(hull_f)
+            seg = (hull_v[edges] * s).astype(np.float32)
+            self.hull_wire = self.scene.add_line_segments(
+                f"{self.root}/hull_wire", points=seg, colors=(90, 90, 90), thickness=1.0, thickness_units="screen", visible=show_hull
+            )
+            self.hull = self.scene.add_mesh_simple(
+                f"{self.root}/hull", vertices=(hull_v * s).astype(np.float32), faces=hull_f, color=(160, 160, 170),
+                opacity=0.12, side="double", flat_shading=True, cast_shadow=False, receive_shadow=False, visible=show_hull,
+            )
+        if approx_mesh is not None:
+            v, f = approx_mesh
+            self.approx = self.scene.add_mesh_simple(
+                f"{self.root}/approximation", vertices=(v * s).astype(np.float32), faces=f, color=(255, 150, 40),
+                opacity=0.28, side="double", flat_shading=True, cast_shadow=False, receive_shadow=False, visible=show_approx,
+            )
+        elif self.approx is not None:
+            self.approx.visible = False
+
+
+class EnvelopePanel:
+    """One tab's envelope controls, worker thread and scene."""
+
+    def __init__(self, gui, scene, cache: EnvelopeCache, vehicles: tuple[str, ...] = ("berline",), approximation=None, coarse_samples: int = COARSE_SAMPLES, root: str = "/envelope"):
+        from nearlimits.core.approximation import paper_approximation
+
+        self.cache = cache
+        self.approximation = approximation or paper_approximation()
+        self.coarse_samples = coarse_samples
+        self.view = EnvelopeScene(scene, root)
+        self.gui = gui
+        self.vehicle = gui.add_dropdown("Vehicle", options=vehicles, initial_value=vehicles[0])
+        self.vx = gui.add_slider("v_x [m/s]", min=5.0, max=40.0, step=0.5, initial_value=20.0)
+        self.vy = gui.add_slider("v_y [m/s]", min=-4.0, max=4.0, step=0.1, initial_value=0.0)
+        self.mu = gui.add_slider("μ (friction)", min=0.2, max=1.2, step=0.05, initial_value=1.0)
+        self.n = gui.add_slider("Samples", min=2_000, max=100_000, step=1_000, initial_value=DEFAULT_SAMPLES)
+        self.color = gui.add_dropdown("Colour by", options=COLOR_MODES, initial_value=COLOR_MODES[0])
+        self.show_hull = gui.add_checkbox("Sampled hull", initial_value=True)
+        self.show_approx = gui.add_checkbox("Convex approximation", initial_value=True)
+        self.status = gui.add_markdown("Waiting for the first sample…")
+        self.legend = gui.add_markdown("")
+        self.plots = gui.add_image(np.full((760, 330, 3), 255, np.uint8), label="Projections", format="png")
+        self._cond = threading.Condition()
+        self._generation = 0
+        self._last_event = 0.0
+        self._closed = False
+        self.last_timings: dict[str, float] = {}
+        """Wall-clock seconds of the latest coarse and full answers (for tests and the status line)."""
+        self.updates = 0
+        """How many clouds were drawn (coarse and full), for tests."""
+        for h in (self.vehicle, self.vx, self.vy, self.mu, self.n):
+            h.on_update(lambda _e: self.request())
+        self.color.on_update(lambda _e: self.request(recolour_only=True))
+        self.show_hull.on_update(lambda _e: self._toggle())
+        self.show_approx.on_update(lambda _e: self._toggle())
+        self._recolour_only = False
+        self._current: EnvelopeResult | None = None
+        self._plot_job = None
+        self.plot_updates = 0
+        """How many projection images were drawn, for tests."""
+        self._thread = threading.Thread(target=self._worker, name="nearlimits-envelope", daemon=True)
+        self._thread.start()
+        self._plot_thread = threading.Thread(target=self._plotter, name="nearlimits-envelope-plots", daemon=True)
+        self._plot_thread.start()
+        self.request()
+
+    def query(self, n_samples: int) -> EnvelopeQuery:
+        return EnvelopeQuery(str(self.vehicle.value), float(self.vx.value), float(self.vy.value), float(self.mu.value), int(n_samples))
+
+    def request(self, recolour_only: bool = False) -> None:
+        """Called from viser's callback thread: just note the request; the worker does the work."""
+        with self._cond:
+            self._generation += 1
+            self._last_event = time.monotonic()
+            self._recolour_only = recolour_only and self._current is not None
+            self._cond.notify_all()
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+    def _toggle(self) -> None:
+        v = self.view
+        for h in (v.hull, v.hull_wire):
+            if h is not None:
+                h.visible = bool(self.show_hull.value)
+        if v.approx is not None:
+            v.approx.visible = bool(self.show_approx.value)
+
+    def _wait_for_request(self, seen: int) -> int | None:
+        with self._cond:
+            while not self._closed and self._generation == seen:
+                self._cond.wait(timeout=1.0)
+            if self._closed:
+                return None
+            # Debounce: a dragged slider fires many events; start once it has been quiet.
+            while not self._closed and time.monotonic() - self._last_event < DEBOUNCE_S:
+                self._cond.wait(timeout=DEBOUNCE_S)
+            return None if self._closed else self._generation
+
+    def _stale(self, generation: int) -> bool:
+        with self._cond:
+            return self._closed or self._generation != generation
+
+    def _worker(self) -> None:
+        seen = 0
+        while True:
+            generation = self._wait_for_request(seen)
+            if generation is None:
+                return
+            seen = generation
+            try:
+                self._serve(generation)
+            except Exception as exc:  # shown in the panel, never kills the tab's worker
+                self.status.content = f"**Error:** {exc}"
+
+    def _serve(self, generation: int) -> None:
+        if self._recolour_only and self._current is not None:
+            self._show(self._current, "recoloured", time.perf_counter())
+            return
+        n_full = int(self.n.value)
+        t_start = time.perf_counter()
+        if n_full > self.coarse_samples:
+            coarse = self.cache.get(self.query(self.coarse_samples))
+            if self._stale(generation):
+                return
+            self._show(coarse, "coarse", t_start)
+        if self._stale(generation):
+            return
+        full = self.cache.get(self.query(n_full))
+        if self._stale(generation):
+            return
+        self._show(full, "full", t_start)
+
+    def _show(self, result: EnvelopeResult, stage: str, t_start: float) -> None:
+        accel = np.asarray(result.samples.accel, dtype=float)
+        colors, legend = point_colors(result.samples, str(self.color.value))
+        mesh = approximation_mesh(self.approximation, result.query.vx_mps)
+        n = len(accel)
+        self.view.draw(accel, colors, result.hull_vertices, result.hull_faces, mesh, bool(self.show_hull.value), bool(self.show_approx.value), point_size=0.012 if n <= 5000 else 0.008)
+        t_scene = time.perf_counter() - t_start
+        self.last_timings[stage] = t_scene
+        self.updates += 1
+        q = result.query
+        self.status.content = (
+            f"**{stage}**: {n:,} samples at v_x = {q.vx_mps:g} m/s, v_y = {q.vy_mps:g} m/s, μ = {q.mu:g}, "
+            f"on screen {t_scene:.2f} s after the request (sampling {result.sample_time_s:.2f} s, "
+            f"hull {result.hull_time_s:.2f} s; 0 s = cached)"
+        )
+        approx_note = "" if mesh is not None else " The approximation is empty at this speed."
+        self.legend.content = f"Colour: {legend}. Orange: {self.approximation.source} at this v_x.{approx_note}"
+        self._current = result
+        # The 2D plots (about 0.3 s of matplotlib) go to their own thread: neither the 3D answer
+        # nor the full sampling after a coarse one waits for them.
+        title = f"{n:,} samples, v_x {q.vx_mps:g} m/s, μ {q.mu:g}"
+        with self._cond:
+            self._plot_job = (accel, colors, mesh[0] if mesh is not None else None, title)
+            self._cond.notify_all()
+
+    def _plotter(self) -> None:
+        while True:
+            with self._cond:
+                while not self._closed and self._plot_job is None:
+                    self._cond.wait(timeout=1.0)
+                if self._closed:
+                    return
+                job, self._plot_job = self._plot_job, None
+            try:
+                self.plots.image = projection_image(*job)
+                self.plot_updates += 1
+            except Exception as exc:
+                self.status.content = f"**Plot error:** {exc}"

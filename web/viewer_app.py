@@ -1,0 +1,124 @@
+"""The viser application: one server, and for every browser tab its own controls and scene.
+
+Everything a tab sees lives in ``client.gui`` / ``client.scene`` (built in on_client_connect), so
+two tabs keep their own slider state and their own cloud or replay. What is shared across tabs is
+only what is expensive and identical: the envelope result cache and the replay store.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any, Callable
+
+from .circuit_view import CircuitPanel, ReplayStore
+from .envelope_view import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeCache, EnvelopePanel, EnvelopeQuery, Sampler
+
+log = logging.getLogger("nearlimits.viewer")
+
+VIEWS = ("Envelope", "Circuit")
+
+
+class ViewerApp:
+    """A running viser server with the envelope and circuit views.
+
+    ``port`` is the port viser actually bound: viser silently tries the next port when the one
+    asked for is taken, so compare it with ``requested_port`` (``moved``).
+    """
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8081,
+        *,
+        sampler: Sampler | None = None,
+        vehicles: tuple[str, ...] | None = None,
+        replays: ReplayStore | None = None,
+        track_loader: Callable[[str | None], Any] | None = None,
+        drive: Callable[..., Any] | None = None,
+        coarse_samples: int = COARSE_SAMPLES,
+        label: str = "nearlimits",
+    ):
+        import viser
+
+        if vehicles is None:
+            from nearlimits.core import PRESETS
+
+            vehicles = tuple(PRESETS)
+        self.vehicles = vehicles
+        self.cache = EnvelopeCache(sampler)
+        self.replays = replays if replays is not None else ReplayStore(track_loader=track_loader, drive=drive)
+        self.coarse_samples = coarse_samples
+        self.requested_port = int(port)
+        self.server = viser.ViserServer(host=host, port=port, label=label, verbose=False)
+        self.host = host
+        self.port = int(self.server.get_port())
+        self.moved = self.requested_port not in (0, self.port)
+        if self.moved:
+            log.warning("viser port %d was taken; the 3D viewer listens on %d instead", self.requested_port, self.port)
+        self.sessions: dict[int, dict[str, Any]] = {}
+        self._lock = threading.Lock()
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+
+    def warm_up(self, vehicle: str | None = None, vx_mps: float = 20.0) -> threading.Thread:
+        """Sample the default condition once in the background so JIT compilation (a few seconds
+        on first use of each sample count) is done before the first tab asks."""
+        name = vehicle or self.vehicles[0]
+
+        def run() -> None:
+            for n in (self.coarse_samples, DEFAULT_SAMPLES):
+                try:
+                    self.cache.get(EnvelopeQuery(name, vx_mps, 0.0, 1.0, n))
+                except Exception as exc:  # a warm-up failure must not stop the server
+                    log.warning("envelope warm-up failed: %s", exc)
+                    return
+
+        t = threading.Thread(target=run, name="nearlimits-warmup", daemon=True)
+        t.start()
+        return t
+
+    def _connect(self, client) -> None:
+        client.scene.set_up_direction("+z")
+        gui = client.gui
+        gui.add_markdown("**nearlimits**: feasible accelerations of the 9-DoF car and the planners driving it.")
+        view = gui.add_dropdown("View", options=VIEWS, initial_value=VIEWS[0])
+        env_folder = gui.add_folder("Envelope")
+        with env_folder:
+            envelope = EnvelopePanel(gui, client.scene, self.cache, self.vehicles, coarse_samples=self.coarse_samples)
+        circ_folder = gui.add_folder("Circuit", visible=False)
+        circuit = CircuitPanel(gui, client.scene, self.replays, visible=False, container=circ_folder)
+        session = {"client": client, "view": view, "envelope": envelope, "circuit": circuit}
+
+        def show(_event=None) -> None:
+            is_env = view.value == "Envelope"
+            env_folder.visible = is_env
+            circ_folder.visible = not is_env
+            envelope.view.set_visible(is_env)
+            circuit.set_visible(not is_env)
+            if is_env:
+                client.camera.position = (1.5, -1.7, 1.1)
+                client.camera.look_at = (-0.2, 0.0, 0.0)
+            else:
+                circuit.frame_camera(client.camera)
+
+        view.on_update(show)
+        show()
+        with self._lock:
+            self.sessions[client.client_id] = session
+
+    def _disconnect(self, client) -> None:
+        with self._lock:
+            session = self.sessions.pop(client.client_id, None)
+        if session is not None:
+            session["envelope"].close()
+            session["circuit"].close()
+
+    def stop(self) -> None:
+        with self._lock:
+            sessions = list(self.sessions.values())
+            self.sessions.clear()
+        for s in sessions:
+            s["envelope"].close()
+            s["circuit"].close()
+        self.server.stop()
