@@ -1,0 +1,38 @@
+"""Shared helpers of the API tests: an app on a temporary data folder, with small limits."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+
+from nearlimits.server.app import create_app
+from nearlimits.server.settings import Settings
+
+SMALL = 500
+"""Envelope samples used by the API tests (fast, still a real envelope)."""
+
+
+def make_settings(tmp_path, **overrides) -> Settings:
+    values = dict(enable_viewer=False, data_dir=tmp_path, max_samples=20_000, json_max_samples=5_000,
+                  max_laps=2, max_upload_bytes=200_000, enable_debug_routes=True, worker_count=2,
+                  max_pending_jobs=4, cache_size=16)
+    values.update(overrides)
+    return Settings(**values)
+
+
+def make_app(tmp_path, **overrides):
+    return create_app(make_settings(tmp_path, **overrides))
+
+
+def needs(module: str):
+    """Skip (naming the module) while a core module another helper writes is missing."""
+    present = importlib.util.find_spec(module) is not None
+    return pytest.mark.skipif(not present, reason=f"{module} is not written yet (its route answers 501 meanwhile)")
+
+
+def field_errors(response) -> dict:
+    """{field: message} of an error response in the API's compact shape."""
+    body = response.json()
+    assert set(body) == {"detail"} and isinstance(body["detail"], list), body
+    return {item["field"]: item["message"] for item in body["detail"]}
