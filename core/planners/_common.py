@@ -17,10 +17,12 @@ The track's curvature and widths enter as CasADi linear interpolants over two la
 (not frozen at the guess); the NLP's s starts at s_0 mod L and the plan is shifted back to the
 caller's (possibly multi-lap) s.
 
-Obstacles: a disc (s_o, n_o, r) must stay outside the ellipse
-((s - s_o) m_o / (r + l_half + margin))^2 + ((n - n_o) / (r + w_half + margin))^2 >= 1, with
-m_o = 1 - n_o kappa(s_o) the local metric (a step ds at offset n_o is m_o ds metres on the ground)
-and the car's half-length/half-width as the inflation. The constraint is non-convex; which side
+Obstacles: the car's centre must stay outside the super-ellipse
+((s - s_o) m_o / (r + l_half + margin))^4 + ((n - n_o) / (r + w_half + margin))^4 >= 1 around a disc
+(s_o, n_o, r), with m_o = 1 - n_o kappa(s_o) the local metric (a step ds at offset n_o is m_o ds
+metres on the ground). The power 4 (not 2) follows the rounded rectangle that the car's footprint
+sweeps around a disc: an ellipse would let the car's corner clip the obstacle. It is enforced at
+the nodes and at ``obstacle_substeps`` points between them (nodes are 12 m apart at 60 m/s). The constraint is non-convex; which side
 the car passes is decided by the initial guess: guess points inside an obstacle are moved to the
 side with more free width. The solver then keeps that side (the warm start carries it).
 
@@ -49,6 +51,7 @@ from .._errors import ParameterError
 from ..track import Track
 from .base import Obstacle, Plan, PlannerState
 
+INTERP = "bspline"
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -75,6 +78,8 @@ class HorizonOptions:
     """Extra clearance kept from obstacles, m."""
     max_obstacles: int = 6
     """Obstacle slots in the NLP (the nearest ones ahead are used)."""
+    obstacle_substeps: int = 4
+    """Points per interval (linear between nodes) where obstacle clearance is enforced."""
     track_penalty: float = 1.0e3
     """Weight of the soft-constraint slacks (linear and quadratic), per m."""
     max_iter: int = 100
@@ -93,6 +98,8 @@ class HorizonOptions:
         if not isinstance(self.max_obstacles, int) or not 0 <= self.max_obstacles <= 32:
             raise ParameterError("max_obstacles", f"must be an integer in [0, 32], got {self.max_obstacles!r}")
         check_option("track_penalty", self.track_penalty, 1.0, 1e8)
+        if not isinstance(self.obstacle_substeps, int) or not 1 <= self.obstacle_substeps <= 20:
+            raise ParameterError("obstacle_substeps", f"must be an integer in [1, 20], got {self.obstacle_substeps!r}")
         if not isinstance(self.max_iter, int) or not 0 <= self.max_iter <= 10000:
             raise ParameterError("max_iter", f"must be an integer in [0, 10000], got {self.max_iter!r}")
         check_option("v_max_mps", self.v_max_mps, 1.0, 150.0, "m/s")
@@ -110,9 +117,9 @@ def track_functions(track: Track) -> tuple[ca.Function, ca.Function, ca.Function
     def two_laps(v):
         return np.concatenate([v, v, v[:1]])
 
-    kappa = ca.interpolant("kappa", "linear", [s], two_laps(track.kappa_1pm))
-    wl = ca.interpolant("w_left", "linear", [s], two_laps(track.w_left_m))
-    wr = ca.interpolant("w_right", "linear", [s], two_laps(track.w_right_m))
+    kappa = ca.interpolant("kappa", INTERP, [s], two_laps(track.kappa_1pm))
+    wl = ca.interpolant("w_left", INTERP, [s], two_laps(track.w_left_m))
+    wr = ca.interpolant("w_right", INTERP, [s], two_laps(track.w_right_m))
     return kappa, wl, wr
 
 
@@ -164,7 +171,7 @@ class FrenetMPC:
         self._v_term = terminal_speed_profile(track, lateral_mps2, braking_mps2, options.v_max_mps)
         self._kappa, self._wl, self._wr = track_functions(track)
         s2 = np.concatenate([track.s_m, track.s_m + track.length_m, [2.0 * track.length_m]])
-        self._vterm_fn = ca.interpolant("v_term", "linear", [s2], np.concatenate([self._v_term, self._v_term, self._v_term[:1]]))
+        self._vterm_fn = ca.interpolant("v_term", INTERP, [s2], np.concatenate([self._v_term, self._v_term, self._v_term[:1]]))
         self.n_solves = 0
         self.n_failures = 0
         self.total_iterations = 0
@@ -220,12 +227,16 @@ class FrenetMPC:
                     g += [expr - E[k]]
                     lbg += [lo]
                     ubg += [hi]
-                for j in range(M):
-                    ds = (s_k - P_obs[0, j]) / P_obs[2, j]
-                    dn = (n_k - P_obs[1, j]) / P_obs[3, j]
-                    g += [P_obs[4, j] * (ds**2 + dn**2 - 1.0) + EO[k]]
-                    lbg += [0.0]
-                    ubg += [ca.inf]
+                # obstacles: at the node and at points in between (nodes are up to 15 m apart at speed)
+                for frac in np.arange(1, o.obstacle_substeps + 1) / o.obstacle_substeps:
+                    s_q = X[k - 1][0] + frac * (s_k - X[k - 1][0])
+                    n_q = X[k - 1][1] + frac * (n_k - X[k - 1][1])
+                    for j in range(M):
+                        ds = (s_q - P_obs[0, j]) / P_obs[2, j]
+                        dn = (n_q - P_obs[1, j]) / P_obs[3, j]
+                        g += [P_obs[4, j] * (ds**4 + dn**4 - 1.0) + EO[k]]
+                        lbg += [0.0]
+                        ubg += [ca.inf]
             if k < N:
                 g += [X[k + 1] - rk4(f, X[k], U[k], None, h)]
                 lbg += [0.0] * nx
@@ -278,7 +289,11 @@ class FrenetMPC:
                 "linear_solver": "mumps",
             },
         }
-        self._solver = ca.nlpsol(f"mpc_{self.name}", "ipopt", {"x": wv, "p": pv, "f": J, "g": gv}, opts)
+        nlp = {"x": wv, "p": pv, "f": J, "g": gv}
+        self._solver = ca.nlpsol(f"mpc_{self.name}", "ipopt", nlp, opts)
+        # a cold start (no multipliers) needs IPOPT's usual interior initialisation
+        cold = {**opts, "ipopt": {k: v for k, v in opts["ipopt"].items() if not k.startswith("warm_start")}}
+        self._solver_cold = ca.nlpsol(f"mpc_{self.name}_cold", "ipopt", nlp, cold)
         self._lam_g = None
         self._lam_x = None
 
@@ -412,13 +427,15 @@ class FrenetMPC:
             ubg[i0:i0 + m] = np.inf
         p = np.concatenate([u_prev, P_obs.ravel(order="F")])
         args = dict(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+        solver = self._solver_cold
         if warm and self._lam_g is not None:
             args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
+            solver = self._solver
         ok = False
         status = "exception"
         try:
-            sol = self._solver(**args)
-            st = self._solver.stats()
+            sol = solver(**args)
+            st = solver.stats()
             status = str(st.get("return_status", "unknown"))
             iters = int(st.get("iter_count", 0))
             wopt = np.asarray(sol["x"]).ravel()

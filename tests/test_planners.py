@@ -1,0 +1,196 @@
+"""MPC planners: physical facts about their plans (frames, bounds, track limits, obstacles, fallback).
+
+Cost: about 20-40 s on 2 shared cores (each planner build ~0.2 s, each solve 10-150 ms).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from nearlimits.core import ParameterError, berline
+from nearlimits.core.approximation import paper_approximation
+from nearlimits.core.planners import (
+    DoubleIntegratorPlanner,
+    KinematicBicyclePlanner,
+    Obstacle,
+    PlannerState,
+    make_planner,
+)
+from nearlimits.core.track import parse_tum_csv
+from nearlimits.server.io import load_track
+
+APPROX = paper_approximation()
+
+
+def circle_track(radius: float, width: float = 5.0):
+    t = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    rows = [f"{radius * math.cos(a)},{radius * math.sin(a)},{width},{width}" for a in t]
+    return parse_tum_csv("\n".join(rows), f"circle{radius:g}", smoothing_m=0.0)
+
+
+@pytest.fixture(scope="module")
+def spielberg():
+    return load_track(None)
+
+
+def advance(plan, dt):
+    """The state the plan predicts after dt (the plan followed perfectly)."""
+    f = lambda a: float(np.interp(dt, plan.t_s, a))  # noqa: E731
+    return PlannerState(f(plan.s_m), f(plan.n_m), f(plan.xi_rad), f(plan.vx_mps), f(plan.vy_mps), f(plan.yaw_rate_radps))
+
+
+def ground_acceleration(track, plan):
+    """CoM acceleration magnitude from the plan's ground-frame positions (central differences, m/s^2)."""
+    X, Y = track.from_frenet(plan.s_m, plan.n_m)
+    h = plan.t_s[1] - plan.t_s[0]
+    ax = (X[2:] - 2 * X[1:-1] + X[:-2]) / h**2
+    ay = (Y[2:] - 2 * Y[1:-1] + Y[:-2]) / h**2
+    return np.hypot(ax, ay)
+
+
+@pytest.mark.parametrize("v0", [20.0, 35.0])
+def test_2di_cannot_corner_faster_than_its_envelope(v0):
+    """Frames: a turn of radius R at speed v needs v^2/R of CoM acceleration. Constraining the
+    literal v_dot = u would leave the centripetal psi_dot v_x free and the plan would hold 35 m/s on
+    a 60 m circle (20 m/s^2); the planned trajectory's own ground-frame acceleration must stay inside
+    the ellipse (largest semi-axis 9.4 m/s^2)."""
+    R = 60.0
+    track = circle_track(R)
+    planner = DoubleIntegratorPlanner(track)
+    plan = planner.plan(PlannerState(10.0, 0.0, 0.0, v0, 0.0, v0 / R))
+    assert plan.success, plan.status
+    acc = ground_acceleration(track, plan)
+    bound = max(APPROX.alpha_mps2, APPROX.beta_mps2)
+    assert np.max(acc) <= 1.05 * bound, acc
+    if v0 == 20.0:
+        # feasible start: the plan stays on the circle (nearly concentric), so the steady-turn
+        # relation holds node by node: v^2 / (R - n) within beta
+        v = np.hypot(plan.vx_mps, plan.vy_mps)
+        assert np.all(np.abs(plan.n_m) <= 5.0)
+        assert np.all(v**2 / (R - plan.n_m) <= 1.05 * APPROX.beta_mps2)
+    # and the planned accelerations themselves satisfy every constraint of the approximation
+    accel = np.column_stack([plan.ax_mps2, plan.ay_mps2, plan.apsi_radps2])
+    assert np.all(APPROX.contains(accel, plan.vx_mps[:-1], tol=1e-4))
+    if v0 == 35.0:
+        assert plan.vx_mps[-1] < math.sqrt(APPROX.beta_mps2 * (R + 5.0))  # it had to slow down
+
+
+def test_2di_lateral_velocity_stays_within_the_controllability_bound():
+    track = circle_track(80.0)
+    plan = DoubleIntegratorPlanner(track).plan(PlannerState(0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / 80.0))
+    assert plan.success
+    assert np.all(np.abs(plan.vy_mps[2:]) <= 0.2 * plan.vx_mps[2:] + 1e-3)
+
+
+def test_kinematic_respects_steering_and_rate_bounds():
+    # a 30 m circle needs atan(L / R) = 5.6 deg of steering; allow only 5 deg: the bound must bind
+    track = circle_track(30.0, width=6.0)
+    vehicle = berline().replace(steer_max_rad=math.radians(5.0))
+    planner = KinematicBicyclePlanner(track, vehicle, steer_rate_max_radps=0.5)
+    plan = planner.plan(PlannerState(0.0, 0.0, 0.0, 8.0, 0.0, 8.0 / 30.0))
+    assert plan.success, plan.status
+    delta = planner.last_controls[:, 1]
+    assert np.max(np.abs(delta)) <= math.radians(5.0) + 1e-6
+    assert np.max(np.abs(delta)) >= math.radians(4.9)  # the bound is active
+    assert np.all(np.abs(np.diff(delta)) <= 0.5 * 0.2 + 1e-6)
+    # its lateral acceleration stays below its 0.5 g bound, consistent with the steering
+    assert np.all(np.abs(plan.ay_mps2) <= 0.5 * 9.81 + 1e-4)
+    L = vehicle.wheelbase_m
+    beta = np.arctan(vehicle.lr_m * np.tan(delta) / L)
+    v = plan.vx_mps[:-1] / np.cos(beta)
+    assert np.allclose(plan.ay_mps2, v**2 * np.cos(beta) * np.tan(delta) / L)
+    # a second replan continues the first: its first steering change is also rate-bounded
+    planner.plan(advance(plan, 0.2))
+    assert abs(planner.last_controls[0, 1] - delta[1]) <= 0.5 * 0.2 + 1e-3
+
+
+@pytest.mark.parametrize("name", ["2di", "kinematic"])
+def test_plans_stay_inside_the_track_on_a_curvy_segment(spielberg, name):
+    planner = make_planner(name, spielberg, berline())
+    half_width = planner.options.half_width_m
+    state = PlannerState(1300.0, 0.0, 0.0, 20.0, 0.0, 0.0)  # into Spielberg's tightest corner
+    for _ in range(20):
+        plan = planner.plan(state)
+        assert plan.success, plan.status
+        lo = -(spielberg.width_right(plan.s_m) - half_width)
+        hi = spielberg.width_left(plan.s_m) - half_width
+        assert np.all(plan.n_m[1:] >= lo[1:] - 0.02) and np.all(plan.n_m[1:] <= hi[1:] + 0.02)
+        state = advance(plan, 0.4)
+    assert state.s_m > 1415.0  # it got round the hairpin (apex near s = 1400 m)
+
+
+@pytest.mark.parametrize("name", ["2di", "kinematic"])
+def test_obstacle_on_the_centreline_is_avoided(spielberg, name):
+    planner = make_planner(name, spielberg, berline())
+    ob = Obstacle(s_m=160.0, n_m=0.0, radius_m=1.0)
+    state = PlannerState(100.0, 0.0, 0.0, 20.0, 0.0, 0.0)
+    closest = np.inf
+    for _ in range(10):
+        plan = planner.plan(state, (ob,))
+        assert plan.success, plan.status
+        # densify between nodes, then measure ground-frame clearance of the car's centre
+        t = np.linspace(0, plan.t_s[-1], 301)
+        s, n = np.interp(t, plan.t_s, plan.s_m), np.interp(t, plan.t_s, plan.n_m)
+        X, Y = spielberg.from_frenet(s, n)
+        Xo, Yo = spielberg.from_frenet(ob.s_m, ob.n_m)
+        closest = min(closest, float(np.min(np.hypot(X - Xo, Y - Yo))))
+        state = advance(plan, 0.3)
+    assert state.s_m > ob.s_m + 10.0
+    # the car's centre keeps radius + half-width (+ margin) away: no contact
+    assert closest >= ob.radius_m + planner.options.half_width_m
+
+
+def test_solver_failure_returns_the_shifted_plan_and_is_counted(spielberg):
+    good = make_planner("2di", spielberg)
+    state = PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0)
+    first = good.plan(state)
+    assert first.success
+    starved = make_planner("2di", spielberg, max_iter=0)
+    failed = starved.plan(state)  # no previous plan: the constant-speed guess, flagged
+    assert not failed.success and starved.n_failures == 1
+    assert np.all(np.isfinite(failed.s_m)) and failed.s_m[0] == pytest.approx(state.s_m)
+    # with a previous plan, a failure returns that plan advanced to the new state
+    starved._prev = good._prev
+    later = advance(first, 0.2)
+    fallback = starved.plan(later)
+    assert not fallback.success and starved.n_failures == 2 and starved.n_solves == 2
+    assert np.allclose(fallback.s_m[:-1], first.s_m[1:], atol=1e-6)
+    assert np.allclose(fallback.vx_mps[:-1], first.vx_mps[1:], atol=1e-6)
+
+
+def test_warm_start_needs_fewer_iterations(spielberg):
+    """Iteration counts (not time) over a few replans: shifted warm start against cold starts."""
+    warm = make_planner("2di", spielberg)
+    cold = make_planner("2di", spielberg)
+    state = PlannerState(500.0, 0.0, 0.0, 30.0, 0.0, 0.0)
+    plan = warm.plan(state)
+    warm_iters, cold_iters = 0, 0
+    for _ in range(6):
+        state = advance(plan, 0.1)
+        plan = warm.plan(state)
+        warm_iters += warm.last_iterations
+        cold.reset()
+        cold.plan(state)
+        cold_iters += cold.last_iterations
+    assert warm.n_failures == 0 and cold.n_failures == 0
+    assert warm_iters < cold_iters
+
+
+def test_second_lap_s_is_continuous(spielberg):
+    planner = make_planner("2di", spielberg)
+    L = spielberg.length_m
+    a = planner.plan(PlannerState(200.0, 0.0, 0.0, 25.0, 0.0, 0.0))
+    planner.reset()
+    b = planner.plan(PlannerState(200.0 + L, 0.0, 0.0, 25.0, 0.0, 0.0))
+    assert b.s_m[0] == pytest.approx(200.0 + L)
+    assert np.allclose(b.s_m - L, a.s_m, atol=1e-3) and np.allclose(b.n_m, a.n_m, atol=1e-3)
+
+
+def test_make_planner_rejects_unknown_names(spielberg):
+    with pytest.raises(ParameterError, match="2di, kinematic"):
+        make_planner("mpcc", spielberg)
+    with pytest.raises(ParameterError, match="step_s"):
+        make_planner("2di", spielberg, step_s=0.0)
