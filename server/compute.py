@@ -210,7 +210,7 @@ def _drive_one(req: schemas.CompareRequest, planner: str, track, ctx: WorkContex
     result = closed_loop.drive(
         track, planner=planner, vehicle=resolve_vehicle(req.vehicle), laps=req.laps, obstacles=obstacles,
         approximation=resolve_approximation(req.approximation) if req.approximation is not None else None,
-        replan_hz=req.replan_hz, max_time_s=req.max_time_s,
+        replan_hz=req.replan_hz, max_time_s=req.max_time_s, distance_m=req.distance_m, mu=req.mu,
         progress=lambda f: ctx.progress(lo + (hi - lo) * float(f)), cancel=ctx.cancelled,
     )
     return {"planner": planner, "metrics": jsonable(result.metrics), "replay": jsonable(result.replay)}

@@ -224,6 +224,9 @@ class CompareRequest(_Request):
     vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
     replan_hz: float = Field(10.0, ge=1.0, le=50.0, description="Replanning rate, Hz.")
     max_time_s: Optional[float] = Field(None, gt=0.0, le=3600.0, description="Stop the simulation after this time, s.")
+    distance_m: Optional[float] = Field(None, gt=0.0, le=100_000.0,
+                                        description="Drive this many metres from the start line instead of whole laps.")
+    mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient of the plant.")
 
 
 class DriveRequest(CompareRequest):
