@@ -19,6 +19,7 @@ import asyncio
 import dataclasses
 import gzip
 import logging
+import os
 from pathlib import Path
 from typing import Any, Callable
 
@@ -28,7 +29,7 @@ from fastapi.responses import RedirectResponse, Response
 log = logging.getLogger("nearlimits.viewer")
 
 VIEWER_PATH = "/viewer/"
-DEFAULT_VIEWER_PORT = 8081
+DEFAULT_VIEWER_PORT = 8080
 _MAX_MESSAGE_BYTES = 50 * 1024 * 1024  # viser's own limit (large renders, big point clouds)
 
 
@@ -75,20 +76,24 @@ def viser_client_page() -> bytes:
 def attach_viewer(app, settings=None, *, sampler: Callable | None = None, track_loader: Callable | None = None, drive: Callable | None = None) -> ViewerHandle:
     """Start viser in this process and serve it at /viewer/ on ``app``; returns its handle.
 
-    Settings read (all optional, by attribute): ``viewer_host`` (default 127.0.0.1: reached
-    through the relay, so it need not be public), ``viewer_port`` (8081; 0 = any free port),
-    ``viewer_warmup`` (True: sample the default envelope once in the background so the first tab
-    does not wait for JIT compilation). ``sampler``/``track_loader``/``drive`` replace the core's
+    Settings read (all optional, by attribute): ``viewer_host`` (default: ``host``, the API's
+    interface, else 127.0.0.1), ``viewer_port`` (8080; 0 = any free port),
+    ``viewer_warmup`` (default: env NEARLIMITS_VIEWER_WARMUP != "0"; samples the default envelope
+    once in the background so the first tab does not wait for JIT compilation, 20-60 s on 2 CPU
+    cores). ``sampler``/``track_loader``/``drive`` replace the core's
     functions (tests).
     """
     from nearlimits.web.viewer_app import ViewerApp
 
-    host = getattr(settings, "viewer_host", "127.0.0.1") or "127.0.0.1"
+    host = getattr(settings, "viewer_host", None) or getattr(settings, "host", None) or "127.0.0.1"
     port = int(getattr(settings, "viewer_port", DEFAULT_VIEWER_PORT))
     if track_loader is None:
         track_loader = _default_track_loader()
     viewer = ViewerApp(host=host, port=port, sampler=sampler, track_loader=track_loader, drive=drive)
-    if getattr(settings, "viewer_warmup", True):
+    warmup = getattr(settings, "viewer_warmup", None)
+    if warmup is None:
+        warmup = os.environ.get("NEARLIMITS_VIEWER_WARMUP", "1") != "0"
+    if warmup:
         viewer.warm_up()
     handle = ViewerHandle(port=viewer.port, url_path=VIEWER_PATH, requested_port=port, host=host, app=viewer)
     if handle.moved:

@@ -139,6 +139,9 @@ def _wait(predicate, timeout_s, what):
 def test_viewer_page_is_served_with_viser_subprotocol_relay(served, page):
     base, handle = served
     page.goto(f"{base}/viewer/")
+    # viser warns that WebGL runs in software (true here, irrelevant to the test): hide the toast
+    # so it neither counts as a change nor covers the screenshots.
+    page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
     session = _session(handle)
     env = session["envelope"]
     _wait(lambda: "full" in env.last_timings and env.plot_updates >= 1, 30, "the full cloud and its plots")

@@ -254,7 +254,24 @@ class EnvelopeCache:
 
         return preset(name)
 
-    def get(self, q: EnvelopeQuery) -> EnvelopeResult:
+    def cached(self, q: EnvelopeQuery) -> EnvelopeResult | None:
+        with self._lock:
+            return self._items.get(q)
+
+    def nearest(self, q: EnvelopeQuery) -> EnvelopeResult | None:
+        """The cached result closest to q (same vehicle; distance in v_x/35, v_y/8, mu units)."""
+        with self._lock:
+            items = [r for k, r in self._items.items() if k.vehicle == q.vehicle]
+        if not items:
+            return None
+
+        def dist(r: EnvelopeResult) -> float:
+            k = r.query
+            return abs(k.vx_mps - q.vx_mps) / 35.0 + abs(k.vy_mps - q.vy_mps) / 8.0 + abs(k.mu - q.mu) - 1e-9 * k.n_samples
+
+        return min(items, key=dist)
+
+    def get(self, q: EnvelopeQuery, progress: Callable[[float], None] | None = None) -> EnvelopeResult:
         with self._lock:
             if q in self._items:
                 self._items.move_to_end(q)
@@ -265,7 +282,7 @@ class EnvelopeCache:
                     return self._items[q]
             sampler = self._sampler or default_sampler()
             t0 = time.perf_counter()
-            samples = sampler(self._vehicle(q.vehicle), q.vx_mps, vy_mps=q.vy_mps, mu=q.mu, n_samples=q.n_samples, seed=q.seed)
+            samples = sampler(self._vehicle(q.vehicle), q.vx_mps, vy_mps=q.vy_mps, mu=q.mu, n_samples=q.n_samples, seed=q.seed, progress=progress)
             t1 = time.perf_counter()
             hv, hf = hull_3d(np.asarray(samples.accel, dtype=float))
             t2 = time.perf_counter()
@@ -342,6 +359,7 @@ class EnvelopePanel:
         self.show_hull = gui.add_checkbox("Sampled hull", initial_value=True)
         self.show_approx = gui.add_checkbox("Convex approximation", initial_value=True)
         self.status = gui.add_markdown("Waiting for the first sample…")
+        self.progress_note = gui.add_markdown("")
         self.legend = gui.add_markdown("")
         self.plots = gui.add_image(np.full((760, 330, 3), 255, np.uint8), label="Projections", format="png")
         self._cond = threading.Condition()
@@ -425,19 +443,33 @@ class EnvelopePanel:
             return
         n_full = int(self.n.value)
         t_start = time.perf_counter()
-        if n_full > self.coarse_samples:
-            coarse = self.cache.get(self.query(self.coarse_samples))
+        if self.cache.cached(self.query(n_full)) is None:
+            # Nothing exact yet: the nearest condition already computed shows at once (labelled
+            # as such) while the coarse and then the full cloud are sampled.
+            near = self.cache.nearest(self.query(n_full))
+            if near is not None and near is not self._current:
+                self._show(near, "nearest computed condition (preview)", t_start)
+        if n_full > self.coarse_samples and self.cache.cached(self.query(n_full)) is None:
+            coarse = self.cache.get(self.query(self.coarse_samples), progress=self._progress("coarse", generation))
             if self._stale(generation):
                 return
             self._show(coarse, "coarse", t_start)
         if self._stale(generation):
             return
-        full = self.cache.get(self.query(n_full))
+        full = self.cache.get(self.query(n_full), progress=self._progress("full", generation))
         if self._stale(generation):
             return
         self._show(full, "full", t_start)
 
+    def _progress(self, stage: str, generation: int) -> Callable[[float], None]:
+        def report(fraction: float) -> None:
+            if not self._stale(generation):
+                self.progress_note.content = f"sampling the {stage} cloud: {100.0 * float(fraction):.0f} %"
+
+        return report
+
     def _show(self, result: EnvelopeResult, stage: str, t_start: float) -> None:
+        self.progress_note.content = ""
         accel = np.asarray(result.samples.accel, dtype=float)
         colors, legend = point_colors(result.samples, str(self.color.value))
         mesh = approximation_mesh(self.approximation, result.query.vx_mps)

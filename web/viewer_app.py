@@ -29,7 +29,7 @@ class ViewerApp:
     def __init__(
         self,
         host: str = "127.0.0.1",
-        port: int = 8081,
+        port: int = 8080,
         *,
         sampler: Sampler | None = None,
         vehicles: tuple[str, ...] | None = None,

@@ -1,0 +1,219 @@
+"""Envelope view: the drawn convex approximation is the paper's set, colours mean what they say,
+the panel answers coarse then full off viser's thread and debounces slider storms.
+
+Cost: about 5 s (one in-process viser server on a free port, no browser; a stand-in sampler).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from _web_fakes import fake_sampler
+from nearlimits.core.approximation import paper_approximation
+from nearlimits.web import _scene
+from nearlimits.web.envelope_view import (
+    EnvelopeCache,
+    EnvelopePanel,
+    EnvelopeQuery,
+    approximation_mesh,
+    point_colors,
+    projection_image,
+)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return paper_approximation()
+
+
+def _volume(v, f):
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+@pytest.mark.parametrize("vx", [5.0, 20.0, 40.0])
+def test_approximation_mesh_is_the_constraint_set_at_this_speed(paper, vx):
+    v, f = approximation_mesh(paper, vx)
+    # Every corner satisfies every constraint of eqs. (8)-(10) at this v_x ...
+    assert paper.contains(v, vx, tol=1e-6).all()
+    # ... and the solid reaches the speed-dependent a_X bounds (the ellipse is wider: alpha = 9.4).
+    assert v[:, 0].max() == pytest.approx(paper.ax_max(vx), abs=1e-6)
+    assert v[:, 0].min() == pytest.approx(max(paper.ax_min(vx), -paper.alpha_mps2), abs=1e-6)
+    # |a_Y| is capped not by beta = 9.0 but by the polytope: a_psi <= 9.9 - 1.1 a_Y and
+    # a_psi >= 0.57 a_Y - 5.1 leave no a_psi beyond a_Y = (9.9 + 5.1) / (1.1 + 0.57) = 8.98.
+    assert np.abs(v[:, 1]).max() == pytest.approx((9.9 + 5.1) / (1.1 + 0.57), abs=1e-6)
+    # Largest a_psi: where a_psi <= 9.9 - 1.1 a_Y meets a_psi <= 5.1 + 0.57 a_Y.
+    ay = (9.9 - 5.1) / (1.1 + 0.57)
+    assert v[:, 2].max() == pytest.approx(5.1 + 0.57 * ay, abs=1e-6)
+
+
+def test_approximation_mesh_is_closed_and_outward(paper):
+    from scipy.spatial import ConvexHull
+
+    v, f = approximation_mesh(paper, 20.0)
+    # Outward winding gives a positive divergence-theorem volume equal to the hull's volume.
+    assert _volume(v, f) == pytest.approx(ConvexHull(v).volume, rel=1e-9)
+    # Closed: every edge is shared by exactly two triangles.
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    assert np.all(counts == 2)
+
+
+def test_faster_means_a_thinner_slice(paper):
+    v5, f5 = approximation_mesh(paper, 5.0)
+    v40, f40 = approximation_mesh(paper, 40.0)
+    assert _volume(v40, f40) < _volume(v5, f5)
+
+
+def test_empty_approximation_draws_nothing(paper):
+    # Far outside the fitted speeds the quadratic a_X^min rises above a_X^max: the set is empty.
+    assert paper.ax_min(200.0) > paper.ax_max(200.0)
+    assert approximation_mesh(paper, 200.0) is None
+
+
+def test_colours_follow_the_chosen_control():
+    s = fake_sampler(None, 20.0, n_samples=3000, seed=1)
+    rgb, legend = point_colors(s, "steering angle")
+    d = s.controls[:, 2]
+    left, right = int(np.argmin(d)), int(np.argmax(d))
+    assert rgb[left, 2] > rgb[left, 0]  # full right-hand lock (negative delta) is blue
+    assert rgb[right, 0] > rgb[right, 2]  # full left lock is red
+    assert "deg" in legend
+    rgb_t, legend_t = point_colors(s, "front torque")
+    assert rgb_t[int(np.argmin(s.controls[:, 0])), 2] > rgb_t[int(np.argmin(s.controls[:, 0])), 0]
+    assert "N m" in legend_t
+
+
+def test_density_colouring_marks_the_pile_up():
+    rng = np.random.default_rng(0)
+    cluster = rng.normal(0.0, 0.05, size=(2000, 3))
+    sparse = rng.uniform(-5, 5, size=(200, 3))
+    pts = np.vstack([cluster, sparse])
+    dens = _scene.local_density(pts)
+    assert dens[:2000].mean() > 20 * dens[2000:].mean()
+
+    class S:
+        accel = pts
+        controls = np.zeros_like(pts)
+
+    rgb, _ = point_colors(S, "density")
+    # viridis: dense = yellow (high red+green), sparse = purple
+    assert rgb[:2000, 1].mean() > rgb[2000:, 1].mean() + 50
+
+
+def test_colormap_marks_bad_values_grey():
+    rgb = _scene.colormap(np.array([0.0, np.nan, 1.0]))
+    assert tuple(rgb[1]) == (128, 128, 128)
+    assert tuple(rgb[0]) != tuple(rgb[2])
+
+
+def test_projection_image_shows_points_and_outline(paper):
+    s = fake_sampler(None, 20.0, n_samples=2000)
+    rgb, _ = point_colors(s, "steering angle")
+    v, _f = approximation_mesh(paper, 20.0)
+    img = projection_image(s.accel, rgb, v, "test")
+    assert img.ndim == 3 and img.shape[2] == 3
+    non_white = np.mean(np.any(img < 200, axis=2))
+    assert 0.05 < non_white < 0.8
+
+
+def test_cache_computes_each_condition_once_and_finds_the_nearest():
+    calls = []
+
+    def counting(*a, **k):
+        calls.append((a[1], k["mu"], k["n_samples"]))
+        return fake_sampler(*a, **k)
+
+    cache = EnvelopeCache(counting, vehicles=lambda name: None)
+    q = EnvelopeQuery("berline", 20.0, 0.0, 1.0, 500)
+    r1 = cache.get(q)
+    r2 = cache.get(q)
+    assert r1 is r2 and len(calls) == 1
+    cache.get(EnvelopeQuery("berline", 30.0, 0.0, 0.5, 500))
+    near = cache.nearest(EnvelopeQuery("berline", 21.0, 0.0, 1.0, 20_000))
+    assert near.query.vx_mps == 20.0
+    # The hull encloses the cloud: every point lies behind every (outward-wound) face.
+    hv, hf = r1.hull_vertices, r1.hull_faces.astype(int)
+    normal = np.cross(hv[hf[:, 1]] - hv[hf[:, 0]], hv[hf[:, 2]] - hv[hf[:, 0]])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    height = np.einsum("fk,nfk->nf", normal, np.asarray(r1.samples.accel)[:, None, :] - hv[hf[:, 0]][None])
+    assert height.max() < 1e-9
+
+
+@pytest.fixture(scope="module")
+def viser_server():
+    import viser
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+def _wait(pred, timeout=15.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_panel_answers_coarse_then_full_off_the_callback_thread(viser_server):
+    threads = []
+
+    def recording(*a, **k):
+        threads.append((threading.current_thread().name, k["n_samples"]))
+        return fake_sampler(*a, **k)
+
+    cache = EnvelopeCache(recording, vehicles=lambda name: None)
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_a")
+    try:
+        assert _wait(lambda: "full" in panel.last_timings)
+        assert [n for _, n in threads] == [500, 20_000]  # coarse first, then the full count
+        assert all(name == "nearlimits-envelope" for name, _ in threads)
+        assert panel.last_timings["coarse"] <= panel.last_timings["full"]
+        assert "20,000 samples" in panel.status.content and " s after the request" in panel.status.content
+        assert _wait(lambda: panel.plot_updates >= 1)
+    finally:
+        panel.close()
+
+
+def test_slider_storm_is_debounced_to_the_last_value(viser_server):
+    seen = []
+
+    def recording(*a, **k):
+        seen.append((k["mu"], k["n_samples"]))
+        return fake_sampler(*a, **k)
+
+    cache = EnvelopeCache(recording, vehicles=lambda name: None)
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_b")
+    try:
+        assert _wait(lambda: "full" in panel.last_timings)
+        seen.clear()
+        for mu in np.linspace(1.0, 0.3, 15):  # a drag: 15 events in ~0.1 s
+            panel.mu.value = float(round(mu, 2))
+            panel.request()
+            time.sleep(0.005)
+        assert _wait(lambda: panel._current is not None and abs(panel._current.query.mu - 0.3) < 1e-9 and panel._current.query.n_samples == 20_000)
+        assert {m for m, _ in seen} == {0.3}
+    finally:
+        panel.close()
+
+
+def test_two_panels_keep_their_own_state(viser_server):
+    cache = EnvelopeCache(fake_sampler, vehicles=lambda name: None)
+    a = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_c")
+    b = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_d")
+    try:
+        a.vx.value = 35.0
+        a.request()
+        assert _wait(lambda: a._current is not None and a._current.query.vx_mps == 35.0 and a._current.query.n_samples == 20_000)
+        assert _wait(lambda: b._current is not None and b._current.query.n_samples == 20_000)
+        assert b._current.query.vx_mps == 20.0 and b.vx.value == 20.0
+    finally:
+        a.close()
+        b.close()
