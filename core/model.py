@@ -40,6 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _fastmath
 from ._errors import StateError
 from .tire import magic_formula_forces
 from .vehicle import GRAVITY_MPS2, VehicleParams
@@ -75,97 +76,153 @@ def _wheel_geometry(vehicle: VehicleParams):
     return x, y
 
 
-def wheel_forces(vehicle: VehicleParams, state, control, mu):
-    """Per-wheel quantities of a single state: a dict of (4,) arrays, FL, FR, RL, RR.
+def _fields_first(a):
+    """(..., n) -> (n, ...). The kernels work field-major: each state field is one contiguous
+    array over the batch, which XLA vectorises (a batch-major (B, 14) array would be read with a
+    stride of 14). A single state (14,) is left as it is."""
+    return jnp.moveaxis(a, -1, 0) if a.ndim > 1 else a
 
-    Keys: ``fz`` (normal load, N), ``kappa`` (slip ratio), ``alpha`` (paper-convention slip angle,
-    rad, positive pushes the wheel left), ``fxw``/``fyw`` (wheel-frame forces, N), ``fx``/``fy``
-    (body-frame forces, N), ``vxw`` (wheel-frame longitudinal speed, m/s).
-    """
-    dtype = state.dtype
-    x_w, y_w = _wheel_geometry(vehicle)
-    x_w = jnp.asarray(x_w, dtype)
-    y_w = jnp.asarray(y_w, dtype)
-    vx, vy, r = state[IVX], state[IVY], state[IYAW]
-    roll, roll_d, pitch, pitch_d = state[IROLL], state[IROLLD], state[IPITCH], state[IPITCHD]
-    omega = state[IOMEGA]
-    delta = control[2]
+
+def _fields_last(a):
+    return jnp.moveaxis(a, 0, -1) if a.ndim > 1 else a
+
+
+def _per_wheel(values, dtype, batch_ndim: int):
+    """A (4,) per-wheel constant shaped (4, 1, ..., 1) to broadcast against (4, *batch)."""
+    return jnp.asarray(values, dtype).reshape((4,) + (1,) * batch_ndim)
+
+
+def _wheel_forces_t(vehicle: VehicleParams, s, u, mu):
+    """Field-major kernel of :func:`wheel_forces`: s (14, *batch), u (3, *batch) or (3,), mu scalar
+    or (*batch); per-wheel results are (4, *batch)."""
+    m = _fastmath.ops()
+    dtype = s.dtype
+    nb = s.ndim - 1
+    x_np, y_np = _wheel_geometry(vehicle)
+    x_w = _per_wheel(x_np, dtype, nb)
+    y_w = _per_wheel(y_np, dtype, nb)
+    vx, vy, r = s[IVX], s[IVY], s[IYAW]
+    roll, roll_d, pitch, pitch_d = s[IROLL], s[IROLLD], s[IPITCH], s[IPITCHD]
+    omega = s[IOMEGA]
+    delta = u[2]
 
     # Suspension: corner i rises by zeta_i = y_i sin(theta) - x_i sin(phi) (positive extension).
-    zeta = y_w * jnp.sin(roll) - x_w * jnp.sin(pitch)
-    zeta_d = y_w * jnp.cos(roll) * roll_d - x_w * jnp.cos(pitch) * pitch_d
-    fz_static = jnp.asarray(vehicle.static_wheel_loads_n, dtype)
+    zeta = y_w * m.sin(roll) - x_w * m.sin(pitch)
+    zeta_d = y_w * m.cos(roll) * roll_d - x_w * m.cos(pitch) * pitch_d
+    fz_static = _per_wheel(vehicle.static_wheel_loads_n, dtype, nb)
     fz = jnp.maximum(fz_static - vehicle.suspension_stiffness_npm * zeta - vehicle.suspension_damping_nspm * zeta_d, 0.0)
 
     # Contact-point velocity in the body frame: V + psi_dot x r_i.
     vcx = vx - r * y_w
     vcy = vy + r * x_w
-    steer = jnp.stack([delta, delta, jnp.zeros_like(delta), jnp.zeros_like(delta)])
-    cs, sn = jnp.cos(steer), jnp.sin(steer)
+    # Only the front wheels steer: the rear ones get cos 0 = 1 and sin 0 = 0 exactly.
+    cd, sd = m.cos(delta), m.sin(delta)
+    one, zero = jnp.ones_like(cd), jnp.zeros_like(cd)
+    cs = jnp.stack([cd, cd, one, one])
+    sn = jnp.stack([sd, sd, zero, zero])
     vxw = vcx * cs + vcy * sn
     vyw = -vcx * sn + vcy * cs
     vxw_abs = jnp.maximum(jnp.abs(vxw), _V_EPS_MPS)
-    kappa = (vehicle.wheel_radius_m * omega - vxw) / vxw_abs
     # ISO slip angle (tan alpha = V_yw / |V_xw|); the paper's alpha = delta - atan(...) is its negative.
-    alpha_iso = jnp.arctan(vyw / vxw_abs)
+    if m.fast:
+        inv_vxw = 1.0 / vxw_abs
+        kappa = (vehicle.wheel_radius_m * omega - vxw) * inv_vxw
+        alpha_iso = m.atan(vyw * inv_vxw)
+    else:
+        kappa = (vehicle.wheel_radius_m * omega - vxw) / vxw_abs
+        alpha_iso = m.atan(vyw / vxw_abs)
 
     if vehicle.mirror_right_tires:
         # A right-hand tire is the left one mounted mirrored: F_y(alpha) = -F_y_left(-alpha).
-        side = jnp.asarray([1.0, -1.0, 1.0, -1.0], dtype)
+        side = _per_wheel([1.0, -1.0, 1.0, -1.0], dtype, nb)
+        fxw, fyw = magic_formula_forces(kappa, side * alpha_iso, fz, mu, vehicle.tire)
+        fyw = side * fyw
     else:
-        side = jnp.ones(4, dtype)
-    fxw, fyw = magic_formula_forces(kappa, side * alpha_iso, fz, mu, vehicle.tire)
-    fyw = side * fyw
+        fxw, fyw = magic_formula_forces(kappa, alpha_iso, fz, mu, vehicle.tire)
 
     fx = fxw * cs - fyw * sn
     fy = fxw * sn + fyw * cs
     return {"fz": fz, "kappa": kappa, "alpha": -alpha_iso, "fxw": fxw, "fyw": fyw, "fx": fx, "fy": fy, "vxw": vxw}
 
 
-def derivatives(vehicle: VehicleParams, state, control, mu):
-    """d(state)/dt of one state (14,), control (3,), friction mu: eqs. (1)-(3) of the paper."""
-    w = wheel_forces(vehicle, state, control, mu)
-    x_w, y_w = (jnp.asarray(a, state.dtype) for a in _wheel_geometry(vehicle))
-    m = vehicle.mass_kg
+def wheel_forces(vehicle: VehicleParams, state, control, mu):
+    """Per-wheel quantities of a state: a dict of (4,) arrays, FL, FR, RL, RR.
+
+    Keys: ``fz`` (normal load, N), ``kappa`` (slip ratio), ``alpha`` (paper-convention slip angle,
+    rad, positive pushes the wheel left), ``fxw``/``fyw`` (wheel-frame forces, N), ``fx``/``fy``
+    (body-frame forces, N), ``vxw`` (wheel-frame longitudinal speed, m/s).
+    A batch of states (..., 14) with controls (..., 3) gives (..., 4) arrays.
+    """
+    control = jnp.asarray(control, state.dtype)
+    w = _wheel_forces_t(vehicle, _fields_first(state), _fields_first(control), jnp.asarray(mu, state.dtype))
+    return {k: _fields_last(v) for k, v in w.items()}
+
+
+def _derivatives_t(vehicle: VehicleParams, s, u, mu):
+    """Field-major kernel of :func:`derivatives`: s (14, *batch) -> (14, *batch)."""
+    m = _fastmath.ops()
+    dtype = s.dtype
+    nb = s.ndim - 1
+    w = _wheel_forces_t(vehicle, s, u, mu)
+    x_np, y_np = _wheel_geometry(vehicle)
+    x_w = _per_wheel(x_np, dtype, nb)
+    y_w = _per_wheel(y_np, dtype, nb)
+    mass = vehicle.mass_kg
     h = vehicle.cog_height_m
-    vx, vy, r, psi = state[IVX], state[IVY], state[IYAW], state[IPSI]
-    omega = state[IOMEGA]
+    vx, vy, r, psi = s[IVX], s[IVY], s[IYAW], s[IPSI]
+    omega = s[IOMEGA]
     fx, fy, fz = w["fx"], w["fy"], w["fz"]
-    sum_fx, sum_fy = jnp.sum(fx), jnp.sum(fy)
+    sum_fx, sum_fy = jnp.sum(fx, axis=0), jnp.sum(fy, axis=0)
 
     drag = 0.5 * vehicle.air_density_kgpm3 * vehicle.drag_area_m2 * vx * jnp.abs(vx)
-    dvx = r * vy + (sum_fx - drag) / m
-    dvy = -r * vx + sum_fy / m
+    dvx = r * vy + (sum_fx - drag) / mass
+    dvy = -r * vx + sum_fy / mass
     # Yaw: l_f (F_y1 + F_y2) - l_r (F_y3 + F_y4) + l_w (F_x2 + F_x4 - F_x1 - F_x3) = sum(x_i F_yi - y_i F_xi).
-    dr = jnp.sum(x_w * fy - y_w * fx) / vehicle.yaw_inertia_kgm2
+    dr = jnp.sum(x_w * fy - y_w * fx, axis=0) / vehicle.yaw_inertia_kgm2
     # Roll and pitch of the body about its CoM, driven by suspension forces and ground forces at -Z.
-    fz_static = jnp.asarray(vehicle.static_wheel_loads_n, state.dtype)
-    dfz = fz - fz_static
-    droll_d = (jnp.sum(y_w * dfz) + h * sum_fy) / vehicle.roll_inertia_kgm2
-    dpitch_d = (-jnp.sum(x_w * dfz) - h * sum_fx) / vehicle.pitch_inertia_kgm2
+    dfz = fz - _per_wheel(vehicle.static_wheel_loads_n, dtype, nb)
+    droll_d = (jnp.sum(y_w * dfz, axis=0) + h * sum_fy) / vehicle.roll_inertia_kgm2
+    dpitch_d = (-jnp.sum(x_w * dfz, axis=0) - h * sum_fx) / vehicle.pitch_inertia_kgm2
 
     # Wheel spin: I_r omega_dot = T_drive - T_brake - r_w F_xw - rolling resistance.
-    torque = jnp.stack([control[0], control[0], control[1], control[1]])
+    torque = jnp.stack([u[0], u[0], u[1], u[1]])
     drive = jnp.maximum(torque, 0.0)
     brake = jnp.maximum(-torque, 0.0)
     friction_sign = jnp.clip(omega / _OMEGA_BRAKE_RAD_S, -1.0, 1.0)
     rolling = vehicle.tire.qsy1 * fz * vehicle.wheel_radius_m
     domega = (drive - (brake + rolling) * friction_sign - vehicle.wheel_radius_m * w["fxw"]) / vehicle.wheel_inertia_kgm2
 
-    dX = vx * jnp.cos(psi) - vy * jnp.sin(psi)
-    dY = vx * jnp.sin(psi) + vy * jnp.cos(psi)
-    head = jnp.stack([dX, dY, r, dvx, dvy, dr, state[IROLLD], droll_d, state[IPITCHD], dpitch_d])
-    return jnp.concatenate([head, domega])
+    cpsi, spsi = m.cos(psi), m.sin(psi)
+    dX = vx * cpsi - vy * spsi
+    dY = vx * spsi + vy * cpsi
+    head = jnp.stack([dX, dY, r, dvx, dvy, dr, s[IROLLD], droll_d, s[IPITCHD], dpitch_d])
+    return jnp.concatenate([head, domega], axis=0)
+
+
+def derivatives(vehicle: VehicleParams, state, control, mu):
+    """d(state)/dt of one state (14,), control (3,), friction mu: eqs. (1)-(3) of the paper.
+
+    A batch of states (..., 14) with controls (..., 3) or (3,) gives (..., 14).
+    """
+    control = jnp.asarray(control, state.dtype)
+    d = _derivatives_t(vehicle, _fields_first(state), _fields_first(control), jnp.asarray(mu, state.dtype))
+    return _fields_last(d)
+
+
+def _rk4_t(vehicle: VehicleParams, s, u, mu, dt):
+    f = functools.partial(_derivatives_t, vehicle)
+    k1 = f(s, u, mu)
+    k2 = f(s + 0.5 * dt * k1, u, mu)
+    k3 = f(s + 0.5 * dt * k2, u, mu)
+    k4 = f(s + dt * k3, u, mu)
+    return s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def rk4_step(vehicle: VehicleParams, state, control, mu, dt):
-    """One classical RK4 step of length dt (s) with constant control."""
-    f = functools.partial(derivatives, vehicle)
-    k1 = f(state, control, mu)
-    k2 = f(state + 0.5 * dt * k1, control, mu)
-    k3 = f(state + 0.5 * dt * k2, control, mu)
-    k4 = f(state + dt * k3, control, mu)
-    return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    """One classical RK4 step of length dt (s) with constant control (state (14,) or (..., 14))."""
+    control = jnp.asarray(control, state.dtype)
+    s = _rk4_t(vehicle, _fields_first(state), _fields_first(control), jnp.asarray(mu, state.dtype), dt)
+    return _fields_last(s)
 
 
 def _wheel_stiffness_per_speed(vehicle: VehicleParams) -> float:
@@ -192,25 +249,38 @@ def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -
     return max(1, math.ceil(lam * dt / _RK4_STABLE))
 
 
+def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
+    """Field-major kernel of :func:`step`: s (14, *batch)."""
+    if substeps is None:
+        lam = _wheel_stiffness_per_speed(vehicle) / jnp.maximum(jnp.abs(s[IVX]), V_STOP_MPS)
+        brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (_OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2)
+        n = jnp.clip(jnp.ceil(jnp.maximum(lam, brake) * dt / _RK4_STABLE), 1, 64).astype(jnp.int32)
+        h = dt / n.astype(s.dtype)
+        # Each state of a batch takes its own n sub-steps: the loop runs to the largest n and
+        # leaves a state unchanged once its own count is done.
+        new = jax.lax.fori_loop(0, jnp.max(n), lambda i, x: jnp.where(i < n, _rk4_t(vehicle, x, u, mu, h), x), s)
+    else:
+        h = dt / substeps
+        new = s
+        for _ in range(substeps):
+            new = _rk4_t(vehicle, new, u, mu, h)
+    return jnp.where(s[IVX] < V_STOP_MPS, s, new)
+
+
 def step(vehicle: VehicleParams, state, control, mu, dt: float = 1e-3, substeps: int | None = None):
-    """Advance one state by dt (s) under constant control, stably at any speed above V_STOP_MPS.
+    """Advance a state by dt (s) under constant control, stably at any speed above V_STOP_MPS.
 
     ``substeps`` fixes the number of RK4 sub-steps (static, fastest: the sampler knows its speed);
     None picks it from the current speed each step. A state slower than V_STOP_MPS is returned
     unchanged (frozen), so a rollout never leaves the model's domain or produces NaN.
+
+    ``state`` is one state (14,) or a batch (..., 14) with ``control`` (3,) or (..., 3) and ``mu``
+    scalar or (...): calling it on a batch is faster than ``jax.vmap`` of the single-state call
+    (the kernel then runs field-major). The control and mu are cast to the state's dtype.
     """
-    if substeps is None:
-        lam = _wheel_stiffness_per_speed(vehicle) / jnp.maximum(jnp.abs(state[IVX]), V_STOP_MPS)
-        brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (_OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2)
-        n = jnp.clip(jnp.ceil(jnp.maximum(lam, brake) * dt / _RK4_STABLE), 1, 64).astype(jnp.int32)
-        h = dt / n.astype(state.dtype)
-        new = jax.lax.fori_loop(0, n, lambda _, s: rk4_step(vehicle, s, control, mu, h), state)
-    else:
-        h = dt / substeps
-        new = state
-        for _ in range(substeps):
-            new = rk4_step(vehicle, new, control, mu, h)
-    return jnp.where(state[IVX] < V_STOP_MPS, state, new)
+    control = jnp.asarray(control, state.dtype)
+    new = _step_t(vehicle, _fields_first(state), _fields_first(control), jnp.asarray(mu, state.dtype), dt, substeps)
+    return _fields_last(new)
 
 
 def initial_state(vehicle: VehicleParams, vx_mps: float, vy_mps: float = 0.0, dtype=jnp.float32):
@@ -251,17 +321,21 @@ def check_control(vehicle: VehicleParams, torque_front_nm: float, torque_rear_nm
 def rollout(vehicle: VehicleParams, state0, control, mu, n_steps: int, dt: float = 1e-3, substeps: int | None = None):
     """Integrate n_steps of dt (s) under constant control; returns (n_steps + 1, 14) states.
 
-    The dtype follows ``state0`` (float32 or float64). Works under vmap.
+    The dtype follows ``state0`` (float32 or float64). Works under vmap; a batch state0 (..., 14)
+    with control (..., 3) or (3,) gives (..., n_steps + 1, 14) directly (and faster than vmap).
     """
     control = jnp.asarray(control, state0.dtype)
     mu = jnp.asarray(mu, state0.dtype)
+    s0 = _fields_first(state0)
+    u = _fields_first(control)
 
     def body(s, _):
-        s_next = step(vehicle, s, control, mu, dt, substeps)
+        s_next = _step_t(vehicle, s, u, mu, dt, substeps)
         return s_next, s_next
 
-    _, traj = jax.lax.scan(body, state0, None, length=n_steps)
-    return jnp.concatenate([state0[None], traj], axis=0)
+    _, traj = jax.lax.scan(body, s0, None, length=n_steps)
+    traj = jnp.concatenate([s0[None], traj], axis=0)  # (n_steps + 1, 14, *batch)
+    return jnp.moveaxis(traj, (0, 1), (-2, -1)) if state0.ndim > 1 else traj
 
 
 __all__ = [

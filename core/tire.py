@@ -20,6 +20,7 @@ from typing import Any, Mapping
 
 import jax.numpy as jnp
 
+from . import _fastmath
 from ._errors import ParameterError
 from ._types import Array
 
@@ -175,8 +176,15 @@ class TireParams:
         return dataclasses.asdict(self)
 
 
-def _atan(x):
-    return jnp.arctan(x)
+def _mf_atan(m, bx, e):
+    """atan(B x - E (B x - atan(B x))), the Magic Formula's inner term.
+
+    E == 0 (a static coefficient, e.g. rEx1 = rEx2 = 0 in the book set) drops the inner atan: the
+    result is bit-identical, since B x - 0 * (finite) == B x.
+    """
+    if isinstance(e, float) and e == 0.0:
+        return m.atan(bx)
+    return m.atan(bx - e * (bx - m.atan(bx)))
 
 
 def magic_formula_forces(kappa, alpha_iso_rad, fz_n, mu, tire: TireParams):
@@ -192,11 +200,18 @@ def magic_formula_forces(kappa, alpha_iso_rad, fz_n, mu, tire: TireParams):
     Returns:
       (F_x, F_y), N, in the wheel frame (x forward, y left). Elementwise: works under vmap and jit,
       broadcasting its array arguments.
+
+    By default the transcendental functions are ``core._fastmath``'s vectorisable versions (float32
+    error ~2e-7, float64 ~4e-16; forces change by far less than 1e-3 N per kN) and two exact
+    identities replace trigonometric calls: cos(atan x) = 1/sqrt(1 + x^2) and, when pKy4 == 2,
+    sin(2 atan t) = 2t / (1 + t^2). ``_fastmath.exact_math()`` selects jnp's functions instead.
     """
     p = tire
+    m = _fastmath.ops()
+    fast = m.fast
     fz = jnp.maximum(fz_n, 0.0)
     fz0 = p.fz_nominal_n * p.lFzo
-    dfz = (fz - fz0) / fz0
+    dfz = (fz - fz0) * (1.0 / fz0) if fast else (fz - fz0) / fz0
     lmux = p.lMux * mu
     lmuy = p.lMuy * mu
     # Vertical shifts degress with friction (book 4.E8).
@@ -210,12 +225,13 @@ def magic_formula_forces(kappa, alpha_iso_rad, fz_n, mu, tire: TireParams):
     cx = p.pCx1 * p.lCx
     mux = (p.pDx1 + p.pDx2 * dfz) * lmux
     dx = mux * fz
-    ex = jnp.minimum((p.pEx1 + p.pEx2 * dfz + p.pEx3 * dfz * dfz) * (1.0 - p.pEx4 * jnp.sign(kx)) * p.lEx, 1.0)
-    kxk = fz * (p.pKx1 + p.pKx2 * dfz) * jnp.exp(p.pKx3 * dfz) * p.lKx
+    # pEx4 == 0 (static) makes the sign factor exactly 1.
+    ex_sign = 1.0 if p.pEx4 == 0.0 else (1.0 - p.pEx4 * jnp.sign(kx))
+    ex = jnp.minimum((p.pEx1 + p.pEx2 * dfz + p.pEx3 * dfz * dfz) * ex_sign * p.lEx, 1.0)
+    kxk = fz * (p.pKx1 + p.pKx2 * dfz) * m.exp(p.pKx3 * dfz) * p.lKx
     bx = kxk / (cx * dx + _EPS_STIFFNESS)
     svx = fz * (p.pVx1 + p.pVx2 * dfz) * p.lVx * lmux_p
-    bkx = bx * kx
-    fx0 = dx * jnp.sin(cx * _atan(bkx - ex * (bkx - _atan(bkx)))) + svx
+    fx0 = dx * m.sin(cx * _mf_atan(m, bx * kx, ex)) + svx
 
     # --- pure lateral (4.E19-4.E30), zero camber ---
     shy = (p.pHy1 + p.pHy2 * dfz) * p.lHy
@@ -223,33 +239,38 @@ def magic_formula_forces(kappa, alpha_iso_rad, fz_n, mu, tire: TireParams):
     cy = p.pCy1 * p.lCy
     muy = (p.pDy1 + p.pDy2 * dfz) * lmuy
     dy = muy * fz
-    ey = jnp.minimum((p.pEy1 + p.pEy2 * dfz) * (1.0 - p.pEy3 * jnp.sign(ay)) * p.lEy, 1.0)
-    kya = p.pKy1 * fz0 * jnp.sin(p.pKy4 * _atan(fz / (p.pKy2 * fz0))) * p.lKy
+    ey_sign = 1.0 if p.pEy3 == 0.0 else (1.0 - p.pEy3 * jnp.sign(ay))
+    ey = jnp.minimum((p.pEy1 + p.pEy2 * dfz) * ey_sign * p.lEy, 1.0)
+    t_ky = fz * (1.0 / (p.pKy2 * fz0))
+    if fast and p.pKy4 == 2.0:
+        sin_ky = 2.0 * t_ky / (1.0 + t_ky * t_ky)  # sin(2 atan t), exactly
+    else:
+        sin_ky = m.sin(p.pKy4 * m.atan(t_ky if fast else fz / (p.pKy2 * fz0)))
+    kya = p.pKy1 * fz0 * sin_ky * p.lKy
     by = kya / (cy * dy + jnp.where(dy >= 0.0, _EPS_STIFFNESS, -_EPS_STIFFNESS))
     svy = fz * (p.pVy1 + p.pVy2 * dfz) * p.lVy * lmuy_p
-    bay = by * ay
-    fy0 = dy * jnp.sin(cy * _atan(bay - ey * (bay - _atan(bay)))) + svy
+    fy0 = dy * m.sin(cy * _mf_atan(m, by * ay, ey)) + svy
 
     # --- combined longitudinal (4.E50-4.E57) ---
     shxa = p.rHx1
     a_s = alpha + shxa
-    bxa = (p.rBx1 + p.rBx3 * 0.0) * jnp.cos(_atan(p.rBx2 * kappa)) * p.lXal
+    bxa = (p.rBx1 + p.rBx3 * 0.0) * m.cos_atan(p.rBx2 * kappa) * p.lXal
     cxa = p.rCx1
-    exa = jnp.minimum(p.rEx1 + p.rEx2 * dfz, 1.0)
-    gxa0 = jnp.cos(cxa * _atan(bxa * shxa - exa * (bxa * shxa - _atan(bxa * shxa))))
-    gxa = jnp.cos(cxa * _atan(bxa * a_s - exa * (bxa * a_s - _atan(bxa * a_s)))) / gxa0
+    exa = 0.0 if (p.rEx1 == 0.0 and p.rEx2 == 0.0) else jnp.minimum(p.rEx1 + p.rEx2 * dfz, 1.0)
+    gxa0 = m.cos(cxa * _mf_atan(m, bxa * shxa, exa))
+    gxa = m.cos(cxa * _mf_atan(m, bxa * a_s, exa)) / gxa0
     fx = gxa * fx0
 
     # --- combined lateral (4.E58-4.E67) ---
-    dvyk = muy * fz * (p.rVy1 + p.rVy2 * dfz) * jnp.cos(_atan(p.rVy4 * alpha))
-    svyk = dvyk * jnp.sin(p.rVy5 * _atan(p.rVy6 * kappa)) * p.lVyka
+    dvyk = muy * fz * (p.rVy1 + p.rVy2 * dfz) * m.cos_atan(p.rVy4 * alpha)
+    svyk = dvyk * m.sin(p.rVy5 * m.atan(p.rVy6 * kappa)) * p.lVyka
     shyk = p.rHy1 + p.rHy2 * dfz
     k_s = kappa + shyk
-    byk = p.rBy1 * jnp.cos(_atan(p.rBy2 * (alpha - p.rBy3))) * p.lYka
+    byk = p.rBy1 * m.cos_atan(p.rBy2 * (alpha - p.rBy3)) * p.lYka
     cyk = p.rCy1
-    eyk = jnp.minimum(p.rEy1 + p.rEy2 * dfz, 1.0)
-    gyk0 = jnp.cos(cyk * _atan(byk * shyk - eyk * (byk * shyk - _atan(byk * shyk))))
-    gyk = jnp.cos(cyk * _atan(byk * k_s - eyk * (byk * k_s - _atan(byk * k_s)))) / gyk0
+    eyk = 0.0 if (p.rEy1 == 0.0 and p.rEy2 == 0.0) else jnp.minimum(p.rEy1 + p.rEy2 * dfz, 1.0)
+    gyk0 = m.cos(cyk * _mf_atan(m, byk * shyk, eyk))
+    gyk = m.cos(cyk * _mf_atan(m, byk * k_s, eyk)) / gyk0
     fy = gyk * fy0 + svyk
     return fx, fy
 
