@@ -131,13 +131,14 @@ def _default_track_loader():
 
 async def relay_websocket(ws, upstream_host: str, upstream_port: int) -> None:
     """Pipe one browser websocket to viser's server and back until either side closes."""
-    import websockets
     from starlette.websockets import WebSocketDisconnect
+    from websockets.asyncio.client import connect
+    from websockets.exceptions import WebSocketException
 
     offered = list(ws.scope.get("subprotocols") or [])
     protocol = next((p for p in offered if p.startswith("viser-v")), None)
     try:
-        upstream = await websockets.connect(
+        upstream = await connect(
             f"ws://{upstream_host}:{upstream_port}",
             subprotocols=[protocol] if protocol else None,
             max_size=_MAX_MESSAGE_BYTES,
@@ -145,9 +146,12 @@ async def relay_websocket(ws, upstream_host: str, upstream_port: int) -> None:
             open_timeout=10,
             ping_interval=None,
         )
-    except (OSError, asyncio.TimeoutError, websockets.exceptions.WebSocketException) as exc:
+    except (OSError, asyncio.TimeoutError, WebSocketException) as exc:
         log.warning("viewer relay: cannot reach viser on port %d: %s", upstream_port, exc)
-        await ws.close(code=1011)
+        # Accept, then close with 1011 (server error) and a reason the browser console shows;
+        # refusing the handshake would only say 403.
+        await ws.accept(subprotocol=protocol)
+        await ws.close(code=1011, reason=f"3D viewer backend (viser, port {upstream_port}) unreachable")
         return
     await ws.accept(subprotocol=upstream.subprotocol or protocol)
 

@@ -271,6 +271,8 @@ class CircuitScene:
         self.cars: list[Any] = []
         self.labels: list[Any] = []
         self.extras: list[Any] = []
+        self.dynamic: dict[str, Any] = {}
+        """Trail and horizon nodes, replaced as the replay plays (by name)."""
         self.extent = (0.0, 0.0, 100.0)
 
     def draw_track(self, track, replays: list[ReplayData]) -> None:
@@ -291,8 +293,9 @@ class CircuitScene:
 
     def draw_replays(self, replays: list[ReplayData]) -> None:
         r = self.root
-        for h in self.cars + self.extras:
+        for h in self.cars + self.extras + list(self.dynamic.values()):
             h.remove()
+        self.dynamic = {}
         self.cars, self.labels, self.extras = [], [], []
         for k, rp in enumerate(replays):
             color = CAR_COLORS[k % 2]
@@ -305,10 +308,7 @@ class CircuitScene:
             for j, (ox, oy, orad) in enumerate(rp.obstacles):
                 # viser turns its cylinder so the axis is local z: it stands upright on the track.
                 self.extras.append(self.scene.add_cylinder(f"{r}/obstacles{k}/{j}", radius=orad, height=1.5, color=(230, 200, 40), position=(ox, oy, 0.75)))
-        self.extras.append(self.scene.add_frame(f"{r}/trail0", show_axes=False))
-        self.extras.append(self.scene.add_frame(f"{r}/trail1", show_axes=False))
-        self.extras.append(self.scene.add_frame(f"{r}/plan0", show_axes=False))
-        self.extras.append(self.scene.add_frame(f"{r}/plan1", show_axes=False))
+
 
 
 class CircuitPanel:
@@ -515,14 +515,14 @@ class CircuitPanel:
             if refresh_trail:
                 trail = speed_trail(rp, t, vmax)
                 if trail is not None:
-                    self.scene.add_line_segments(f"{self.root}/trail{k}", points=trail[0], colors=trail[1], thickness=3.0, thickness_units="screen")
+                    self.view.dynamic[f"trail{k}"] = self.scene.add_line_segments(f"{self.root}/trail{k}", points=trail[0], colors=trail[1], thickness=3.0, thickness_units="screen")
             p = rp.plan_index(t)
             if p is not None and (force or p != self._plan_shown[k]):
                 self._plan_shown[k] = p
                 _, px, py, _pv = rp.plans[p]
                 if len(px) >= 2:
                     pts = np.column_stack([px, py]).astype(float)
-                    self.scene.add_line_segments(f"{self.root}/plan{k}", points=_polyline_segments(pts, 0.3, False), colors=CAR_COLORS[k % 2], thickness=4.0, thickness_units="screen")
+                    self.view.dynamic[f"plan{k}"] = self.scene.add_line_segments(f"{self.root}/plan{k}", points=_polyline_segments(pts, 0.3, False), colors=CAR_COLORS[k % 2], thickness=4.0, thickness_units="screen")
         if refresh_trail:
             self._last_trail = now
             texts.append(f"Trail colour: speed, purple 0 … yellow {vmax:.0f} m/s. Thick line: the plan in force.")
