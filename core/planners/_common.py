@@ -51,7 +51,6 @@ from .._errors import ParameterError
 from ..track import Track
 from .base import Obstacle, Plan, PlannerState
 
-INTERP = "bspline"
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -109,20 +108,6 @@ class HorizonOptions:
         return int(round(self.horizon_s / self.step_s))
 
 
-def track_functions(track: Track) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """CasADi kappa(s), w_left(s), w_right(s) as linear interpolants over [0, 2L] (two laps)."""
-    L = track.length_m
-    s = np.concatenate([track.s_m, track.s_m + L, [2.0 * L]])
-
-    def two_laps(v):
-        return np.concatenate([v, v, v[:1]])
-
-    kappa = ca.interpolant("kappa", INTERP, [s], two_laps(track.kappa_1pm))
-    wl = ca.interpolant("w_left", INTERP, [s], two_laps(track.w_left_m))
-    wr = ca.interpolant("w_right", INTERP, [s], two_laps(track.w_right_m))
-    return kappa, wl, wr
-
-
 def terminal_speed_profile(track: Track, lateral_mps2: float, braking_mps2: float, v_max_mps: float) -> np.ndarray:
     """Largest speed at each sample from which every corner ahead can still be taken (m/s).
 
@@ -169,9 +154,6 @@ class FrenetMPC:
         self.options = options
         self.n_steps = options.n_steps
         self._v_term = terminal_speed_profile(track, lateral_mps2, braking_mps2, options.v_max_mps)
-        self._kappa, self._wl, self._wr = track_functions(track)
-        s2 = np.concatenate([track.s_m, track.s_m + track.length_m, [2.0 * track.length_m]])
-        self._vterm_fn = ca.interpolant("v_term", INTERP, [s2], np.concatenate([self._v_term, self._v_term, self._v_term[:1]]))
         self.n_solves = 0
         self.n_failures = 0
         self.total_iterations = 0
@@ -180,21 +162,44 @@ class FrenetMPC:
         self.last_controls: np.ndarray | None = None
         """Controls of the last returned plan, (N, nu): (a_x, a_y, a_psi) or (a, delta)."""
         self._prev: tuple[np.ndarray, np.ndarray] | None = None  # (X (N+1, nx) absolute s, U (N, nu))
-        self._build()
+        # one NLP per number of obstacles in reach (0 .. max_obstacles, each built on first need):
+        # unused slots cost evaluation time and IPOPT iterations (about 3x more without this)
+        self._variants: dict[int, dict] = {}
+        self._M = -1
+        self._select(0)
+
+    _VARIANT_FIELDS = ("_nlp_sizes", "_lbw", "_ubw", "_lbg", "_ubg", "_ix", "_iu", "_g_rate0", "_solver", "_solver_cold")
+
+    def _select(self, M: int) -> None:
+        if M == self._M:
+            return
+        if M not in self._variants:
+            self._build(M)
+            self._variants[M] = {k: getattr(self, k) for k in self._VARIANT_FIELDS}
+        for k, v in self._variants[M].items():
+            setattr(self, k, v)
+        self._M = M
+        self._lam_g = None  # multipliers do not carry over between NLPs of different sizes
+        self._lam_x = None
 
     # --- NLP construction ----------------------------------------------------------------------
-    def _build(self) -> None:
+    def _build(self, M: int) -> None:
         N, nx, nu, o = self.n_steps, self.nx, self.nu, self.options
         h = o.step_s
-        M = o.max_obstacles
         X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
         U = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
         E = [ca.SX.sym(f"e{k}") for k in range(N + 1)]  # track / soft-state slack
         EO = [ca.SX.sym(f"eo{k}") for k in range(N + 1)]  # obstacle slack
         P_u_prev = ca.SX.sym("u_prev", nu)
+        # local track model per node k (see _track_params): rows s_ref, kappa0, kappa1, wl0, wl1,
+        # wr0, wr1, vterm0, vterm1; each quantity is q0 + q1 (s - s_ref) around the guess
+        P_trk = ca.SX.sym("trk", 9, N + 1)
+
+        def lin(k, row, s):
+            return P_trk[row, k] + P_trk[row + 1, k] * (s - P_trk[0, k])
         P_obs = ca.SX.sym("obs", 5, M)  # rows: s_o, n_o, semi-axis along s (scaled), semi-axis n, active
 
-        f = lambda x, u, p: self._rhs(x, u, self._kappa(x[0]))  # noqa: E731
+        f = lambda x, u, k: self._rhs(x, u, lin(k, 1, x[0]))  # noqa: E731
 
         w, lbw, ubw = [], [], []
         g, lbg, ubg = [], [], []
@@ -217,10 +222,10 @@ class FrenetMPC:
                 ubw += list(uub)
             if k > 0:
                 s_k, n_k = X[k][0], X[k][1]
-                g += [n_k - (self._wl(s_k) - o.half_width_m) - E[k]]
+                g += [n_k - (lin(k, 3, s_k) - o.half_width_m) - E[k]]
                 lbg += [-ca.inf]
                 ubg += [0.0]
-                g += [-(self._wr(s_k) - o.half_width_m) - n_k - E[k]]
+                g += [-(lin(k, 5, s_k) - o.half_width_m) - n_k - E[k]]
                 lbg += [-ca.inf]
                 ubg += [0.0]
                 for expr, lo, hi in self._soft_state_constraints(X[k]):
@@ -234,11 +239,12 @@ class FrenetMPC:
                     for j in range(M):
                         ds = (s_q - P_obs[0, j]) / P_obs[2, j]
                         dn = (n_q - P_obs[1, j]) / P_obs[3, j]
-                        g += [P_obs[4, j] * (ds**4 + dn**4 - 1.0) + EO[k]]
+                        # an unused slot (active = 0) reads 1 + eo >= 0: never active, not degenerate
+                        g += [P_obs[4, j] * (ds**4 + dn**4 - 2.0) + 1.0 + EO[k]]
                         lbg += [0.0]
                         ubg += [ca.inf]
             if k < N:
-                g += [X[k + 1] - rk4(f, X[k], U[k], None, h)]
+                g += [X[k + 1] - rk4(f, X[k], U[k], k, h)]
                 lbg += [0.0] * nx
                 ubg += [0.0] * nx
                 for expr, lo, hi in self._stage_constraints(X[k], U[k]):
@@ -255,13 +261,13 @@ class FrenetMPC:
                     lbg += [lo]
                     ubg += [hi]
         # terminal speed set (soft, shares the last slack)
-        g += [self._speed(X[N]) - self._vterm_fn(X[N][0]) - E[N]]
+        g += [self._speed(X[N]) - lin(N, 7, X[N][0]) - E[N]]
         lbg += [-ca.inf]
         ubg += [0.0]
 
         wv = ca.vertcat(*w)
         gv = ca.vertcat(*g)
-        pv = ca.vertcat(P_u_prev, ca.vec(P_obs))
+        pv = ca.vertcat(P_u_prev, ca.vec(P_trk), ca.vec(P_obs))
         self._nlp_sizes = (int(wv.numel()), int(gv.numel()), int(pv.numel()))
         self._lbw = np.array(lbw, dtype=float)
         self._ubw = np.array(ubw, dtype=float)
@@ -294,15 +300,11 @@ class FrenetMPC:
         # a cold start (no multipliers) needs IPOPT's usual interior initialisation
         cold = {**opts, "ipopt": {k: v for k, v in opts["ipopt"].items() if not k.startswith("warm_start")}}
         self._solver_cold = ca.nlpsol(f"mpc_{self.name}_cold", "ipopt", nlp, cold)
-        self._lam_g = None
-        self._lam_x = None
 
     # --- per-solve data ------------------------------------------------------------------------
     def _obstacle_params(self, s_local0: float, x_guess: np.ndarray, obstacles: tuple[Obstacle, ...]) -> np.ndarray:
+        """Select the NLP variant and fill its obstacle slots with the obstacles near the horizon."""
         o = self.options
-        M = o.max_obstacles
-        P = np.zeros((5, M))
-        P[2:4, :] = 1.0
         L = self.track.length_m
         reach = o.v_max_mps * o.horizon_s * 0.5 + 50.0
         near = []
@@ -311,12 +313,47 @@ class FrenetMPC:
             if -20.0 <= ds <= max(reach, x_guess[-1, 0] - s_local0 + 20.0):
                 near.append((abs(ds), s_local0 + ds, ob))
         near.sort(key=lambda t: t[0])
+        self._select(min(len(near), o.max_obstacles))
+        M = self._M
+        P = np.zeros((5, M))
+        P[2:4, :] = 1.0
         for j, (_, s_o, ob) in enumerate(near[:M]):
             metric = max(0.1, 1.0 - ob.n_m * float(self.track.curvature(ob.s_m)))
             P[:, j] = (s_o, ob.n_m, (ob.radius_m + o.half_length_m + o.obstacle_margin_m) / metric,
                        ob.radius_m + o.half_width_m + o.obstacle_margin_m, 1.0)
             self._push_guess_aside(x_guess, P[:, j], s_o)
         return P
+
+    def _track_params(self, s_guess: np.ndarray) -> np.ndarray:
+        """Local linear models of curvature, widths and terminal speed around the guess's s.
+
+        Curvature on interval k is the least-squares line through 9 samples over the guessed
+        interval widened by a quarter on each side (it averages, rather than misses, a peak between
+        nodes); widths and the terminal speed are tangent lines at the guessed node.
+        """
+        tr = self.track
+        N = self.n_steps
+        P = np.zeros((9, N + 1))
+        P[0] = s_guess
+        s_next = np.append(s_guess[1:], s_guess[-1] + max(s_guess[-1] - s_guess[-2], 0.5))
+        span = np.maximum(s_next - s_guess, 0.5)
+        frac = np.linspace(-0.25, 1.25, 9)
+        ss = s_guess[:, None] + span[:, None] * frac[None, :]  # (N+1, 9)
+        kap = tr.curvature(ss)
+        dx = ss - s_guess[:, None]
+        mx, mk = dx.mean(axis=1), kap.mean(axis=1)
+        slope = ((dx - mx[:, None]) * (kap - mk[:, None])).sum(axis=1) / ((dx - mx[:, None]) ** 2).sum(axis=1)
+        P[1] = mk - slope * mx
+        P[2] = slope
+        h = 1.0
+        for row, fn in ((3, tr.width_left), (5, tr.width_right), (7, self._v_term_at)):
+            P[row] = fn(s_guess)
+            P[row + 1] = (fn(s_guess + h) - fn(s_guess - h)) / (2 * h)
+        return P
+
+    def _v_term_at(self, s_m):
+        L = self.track.length_m
+        return np.interp(np.mod(s_m, L), np.append(self.track.s_m, L), np.append(self._v_term, self._v_term[0]))
 
     def _push_guess_aside(self, x_guess: np.ndarray, p: np.ndarray, s_o: float) -> None:
         """Move guess points inside an obstacle's ellipse to the side with more free width."""
@@ -367,6 +404,14 @@ class FrenetMPC:
         """Hook: set model-specific states of a cold guess (e.g. velocities)."""
 
     # --- public API ----------------------------------------------------------------------------
+    def prepare(self, obstacles: tuple[Obstacle, ...] = ()) -> None:
+        """Build now the NLPs that these obstacles may need (each ~0.2-0.5 s), so that no replan
+        inside a real-time loop pays a build. Optional: plan() builds them on first need."""
+        M = self._M
+        for m in range(min(len(obstacles), self.options.max_obstacles) + 1):
+            self._select(m)
+        self._select(max(M, 0))
+
     def reset(self) -> None:
         """Forget the warm start."""
         self._prev = None
@@ -425,24 +470,39 @@ class FrenetMPC:
             i0, m = self._g_rate0
             lbg[i0:i0 + m] = -np.inf
             ubg[i0:i0 + m] = np.inf
-        p = np.concatenate([u_prev, P_obs.ravel(order="F")])
-        args = dict(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+        args = dict(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
         solver = self._solver_cold
         if warm and self._lam_g is not None:
             args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
             solver = self._solver
         ok = False
         status = "exception"
+        iters = 0
+        s_guess = Xg[:, 0]
+        ix0 = np.array([i[0] for i in self._ix])
         try:
-            sol = solver(**args)
-            st = solver.stats()
-            status = str(st.get("return_status", "unknown"))
-            iters = int(st.get("iter_count", 0))
-            wopt = np.asarray(sol["x"]).ravel()
-            ok = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(wopt)))
+            # the track model is linearised around the guess's s: when the solution moved further
+            # than a quarter interval, re-linearise around it and solve again (at most twice)
+            for _ in range(3):
+                args["p"] = np.concatenate([u_prev, self._track_params(s_guess).ravel(order="F"), P_obs.ravel(order="F")])
+                sol = solver(**args)
+                st = solver.stats()
+                status = str(st.get("return_status", "unknown"))
+                iters += int(st.get("iter_count", 0))
+                wopt = np.asarray(sol["x"]).ravel()
+                ok = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(wopt)))
+                if not ok:
+                    break
+                s_sol = wopt[ix0]
+                span = np.maximum(np.diff(s_guess, append=s_guess[-1] + 1.0), 0.5)
+                if np.all(np.abs(s_sol - s_guess) <= 0.25 * span + 0.25):
+                    break
+                s_guess = s_sol
+                args.update(x0=wopt, lam_g0=np.asarray(sol["lam_g"]).ravel(), lam_x0=np.asarray(sol["lam_x"]).ravel())
+                solver = self._solver
         except Exception as exc:  # a solver crash must never end the run
             status = f"exception: {exc}"[:200]
-            iters = 0
+            ok = False
         self.n_solves += 1
         self.last_iterations = iters
         self.total_iterations += iters
