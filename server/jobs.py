@@ -219,6 +219,8 @@ class RequestPool:
         finally:
             if not future.done():
                 ctx.cancel()
+                # Nobody awaits it any more: consume its Cancelled so asyncio does not log it.
+                future.add_done_callback(lambda f: f.cancelled() or f.exception())
 
     def shutdown(self) -> None:
         self._executor.shutdown(wait=False, cancel_futures=True)

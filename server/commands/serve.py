@@ -80,6 +80,8 @@ def register(app: typer.Typer) -> None:
         server = uvicorn.Server(config)
         try:
             server.run()
+        except KeyboardInterrupt:  # uvicorn re-raises the captured Ctrl-C after a clean shutdown
+            pass
         finally:
             if handle is not None:
                 try:

@@ -1,0 +1,118 @@
+"""A real uvicorn on a free loopback port: requests, a client that disconnects, `nearlimits serve`."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+import uvicorn
+
+from _api_client import make_app, needs
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def base_url(tmp_path_factory):
+    port = free_port()
+    app = make_app(tmp_path_factory.mktemp("uv"), max_samples=200_000, json_max_samples=5_000)
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="on"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(url + "/api/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    yield url
+    server.should_exit = True
+    thread.join(timeout=10)
+
+
+def test_health_and_landing_over_http(base_url):
+    assert httpx.get(base_url + "/api/health").json()["status"] == "ok"
+    assert "/viewer/" in httpx.get(base_url + "/").text
+
+
+@needs("nearlimits.core.envelope")
+def test_client_that_disconnects_leaves_no_work_running(base_url):
+    # 2e5 samples: compiling, then 25 batches of 8192 (tens of seconds in all); the client gives up
+    # after 1 s and closes the connection. The work stops at the first batch after the compile.
+    with pytest.raises(httpx.ReadTimeout):
+        httpx.post(base_url + "/api/envelope", json={"vx": 20.0, "samples": 200_000, "seed": 11, "include_points": False},
+                   timeout=httpx.Timeout(5.0, read=1.0))
+    deadline = time.monotonic() + 90
+    active = None
+    while time.monotonic() < deadline:
+        active = httpx.get(base_url + "/api/health").json()["active_requests"]
+        if active == 0:
+            break
+        time.sleep(0.1)
+    assert active == 0
+    r = httpx.post(base_url + "/api/envelope", json={"vx": 20.0, "samples": 200, "seed": 1}, timeout=60)
+    assert r.status_code == 200 and len(r.json()["accelerations"]) == 200
+
+
+def test_serve_command_prints_urls_and_stops_on_ctrl_c(tmp_path):
+    port = free_port()
+    env = {**os.environ, "NEARLIMITS_DATA_DIR": str(tmp_path), "PYTHONUNBUFFERED": "1"}
+    exe = Path(sys.executable).with_name("nearlimits")
+    proc = subprocess.Popen([str(exe), "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viewer",
+                             "--log-level", "warning"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 60
+        ok = False
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                ok = httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).status_code == 200
+            except httpx.HTTPError:
+                pass
+            if ok:
+                break
+            time.sleep(0.2)
+        assert ok, "server never answered"
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert f"http://127.0.0.1:{port}/docs" in out and "stopped" in out
+
+
+def test_serve_refuses_a_taken_port_in_one_line():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        exe = Path(sys.executable).with_name("nearlimits")
+        r = subprocess.run([str(exe), "serve", "--port", str(port), "--no-viewer"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and f"{port} is already in use" in r.stderr
+
+
+def test_viewer_port_move_is_reported():
+    from nearlimits.server.commands.serve import viewer_lines
+    from nearlimits.server.settings import Settings
+
+    class Handle:
+        port, url_path = 8081, "/viewer/"
+
+    lines = viewer_lines(Settings(viewer_port=8080, enable_viewer=True), Handle(), "127.0.0.1", 8000)
+    assert "http://127.0.0.1:8000/viewer/" in lines[0]
+    assert any("8080 was taken" in line and "8081" in line for line in lines)
+    assert len(viewer_lines(Settings(viewer_port=8081), Handle(), "127.0.0.1", 8000)) == 1
