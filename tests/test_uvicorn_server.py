@@ -51,11 +51,11 @@ def test_health_and_landing_over_http(base_url):
 
 @needs("nearlimits.core.envelope")
 def test_client_that_disconnects_leaves_no_work_running(base_url):
-    # 2e5 samples: compiling, then 25 batches of 8192 (tens of seconds in all); the client gives up
-    # after 1 s and closes the connection. The work stops at the first batch after the compile.
+    # The first request compiles the sampler (seconds); the client gives up after 1 s and closes
+    # the connection, and the work stops at its next batch instead of finishing.
+    body = {"vx": 20.0, "samples": 4096, "seed": 11, "include_points": False}
     with pytest.raises(httpx.ReadTimeout):
-        httpx.post(base_url + "/api/envelope", json={"vx": 20.0, "samples": 200_000, "seed": 11, "include_points": False},
-                   timeout=httpx.Timeout(5.0, read=1.0))
+        httpx.post(base_url + "/api/envelope", json=body, timeout=httpx.Timeout(5.0, read=1.0))
     deadline = time.monotonic() + 90
     active = None
     while time.monotonic() < deadline:
@@ -64,8 +64,10 @@ def test_client_that_disconnects_leaves_no_work_running(base_url):
             break
         time.sleep(0.1)
     assert active == 0
-    r = httpx.post(base_url + "/api/envelope", json={"vx": 20.0, "samples": 200, "seed": 1}, timeout=60)
-    assert r.status_code == 200 and len(r.json()["accelerations"]) == 200
+    # Had the abandoned work run to the end it would be in the cache: it is not.
+    r = httpx.post(base_url + "/api/envelope", json=body, timeout=120)
+    assert r.status_code == 200 and r.json()["summary"]["cached"] is False
+    assert httpx.post(base_url + "/api/envelope", json=body, timeout=120).json()["summary"]["cached"] is True
 
 
 def test_serve_command_prints_urls_and_stops_on_ctrl_c(tmp_path):
