@@ -5,7 +5,8 @@ slider with the keyboard (as a user would) and checks that the rendered scene ch
 of changed pixels in a centre crop must exceed 2 % (viser's own e2e threshold), and the server
 must have redrawn for the new mu. Then switches to the circuit view and checks a car is drawn.
 
-With NEARLIMITS_SCREENSHOTS=1 it also writes docs/img/screenshot-envelope.png and
+With NEARLIMITS_SCREENSHOTS=1 it runs on the real sampler, Spielberg and two 20 s closed-loop
+drives (several minutes on 2 cores) and writes docs/img/screenshot-envelope.png and
 docs/img/screenshot-circuit.png (the README's pictures).
 
 Cost: about 30-60 s (browser start-up and software WebGL). Skips when /usr/bin/chromium or
@@ -41,6 +42,9 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 REPO = Path(__file__).resolve().parents[1]
+SCREENSHOTS = os.environ.get("NEARLIMITS_SCREENSHOTS") == "1"
+# Real sampling on 2 CPU cores takes ~15 s for 2x10^4 samples (plus JIT): wait longer then.
+WAIT_S = 240 if SCREENSHOTS else 30
 
 
 def _free_port() -> int:
@@ -66,10 +70,22 @@ def served():
         viewer_warmup = False
 
     app = FastAPI()
-    track = CircleTrack()
-    handle = attach_viewer(app, Settings(), sampler=fake_sampler, track_loader=lambda name: track)
-    handle.add_replay("2DI (synthetic circle)", circle_replay(planner="2di"))
-    handle.add_replay("kinematic (synthetic circle)", circle_replay(planner="kinematic", speed_mps=13.0, phase_rad=-0.2))
+    if SCREENSHOTS:
+        # The README's pictures show the real thing: the 9-DoF envelope, Spielberg, both planners.
+        from nearlimits.core.closed_loop import drive
+        from nearlimits.core.planners.base import Obstacle
+        from nearlimits.server.io import load_track
+
+        handle = attach_viewer(app, Settings(), track_loader=load_track)
+        track = load_track(None)
+        for planner, label in (("2di", "2DI"), ("kinematic", "kinematic")):
+            result = drive(track, planner=planner, max_time_s=20.0, obstacles=(Obstacle(s_m=180.0, n_m=0.5, radius_m=1.0),))
+            handle.add_replay(f"{label}, Spielberg", result.replay)
+    else:
+        track = CircleTrack()
+        handle = attach_viewer(app, Settings(), sampler=fake_sampler, track_loader=lambda name: track)
+        handle.add_replay("2DI (synthetic circle)", circle_replay(planner="2di"))
+        handle.add_replay("kinematic (synthetic circle)", circle_replay(planner="kinematic", speed_mps=13.0, phase_rad=-0.2))
     port = _free_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", ws="websockets-sansio" if _has_sansio() else "auto"))
     thread = threading.Thread(target=server.run, daemon=True)
@@ -144,11 +160,11 @@ def test_viewer_page_is_served_with_viser_subprotocol_relay(served, page):
     page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
     session = _session(handle)
     env = session["envelope"]
-    _wait(lambda: "full" in env.last_timings and env.plot_updates >= 1, 30, "the full cloud and its plots")
+    _wait(lambda: "full" in env.last_timings and env.plot_updates >= 1, WAIT_S, "the full cloud and its plots")
     page.get_by_text("full", exact=True).first.wait_for(timeout=20_000)
     page.wait_for_timeout(1500)  # let software WebGL draw the new geometry
     before = page.screenshot()
-    if os.environ.get("NEARLIMITS_SCREENSHOTS") == "1":
+    if SCREENSHOTS:
         out = REPO / "docs" / "img"
         out.mkdir(parents=True, exist_ok=True)
         (out / "screenshot-envelope.png").write_bytes(before)
@@ -159,7 +175,7 @@ def test_viewer_page_is_served_with_viser_subprotocol_relay(served, page):
     mu_slider = sliders.nth(2)  # v_x, v_y, mu, samples (the circuit folder is hidden)
     mu_slider.focus()
     mu_slider.press("Home")
-    _wait(lambda: env.updates >= updates + 2 and env._current is not None and abs(env._current.query.mu - 0.2) < 1e-9, 30, "the redraw at mu = 0.2")
+    _wait(lambda: env.updates >= updates + 2 and env._current is not None and abs(env._current.query.mu - 0.2) < 1e-9, WAIT_S, "the redraw at mu = 0.2")
     page.wait_for_timeout(1500)
     after = page.screenshot()
 
@@ -184,5 +200,5 @@ def test_circuit_view_draws_the_car(served, page):
     # The car (blue body) must be on screen: some strongly blue pixels in the centre crop.
     blue = (crop[:, :, 2] > 0.6) & (crop[:, :, 0] < 0.35) & (crop[:, :, 1] < 0.55)
     assert blue.mean() > 0.002, f"no car visible (blue share {blue.mean():.4f})"
-    if os.environ.get("NEARLIMITS_SCREENSHOTS") == "1":
+    if SCREENSHOTS:
         (REPO / "docs" / "img" / "screenshot-circuit.png").write_bytes(shot)

@@ -28,6 +28,7 @@ CAR_COLORS = ((40, 110, 230), (240, 120, 30))
 PLAYBACK_HZ = 30.0
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 NONE = "(none)"
+_PLAIN_X = {"x": {"time": False}}  # uPlot reads x as Unix time unless told otherwise
 
 
 def _err(field: str, msg: str):
@@ -331,8 +332,8 @@ class CircuitPanel:
             self.time = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.05, initial_value=0.0)
             self.follow = gui.add_checkbox("Follow car", initial_value=True)
             self.info = gui.add_markdown("")
-            self.plot_speed = gui.add_uplot((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}), title="speed v_x [m/s]", aspect=1.6)
-            self.plot_ay = gui.add_uplot((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}), title="lateral acceleration a_y [m/s²]", aspect=1.6)
+            self.plot_speed = gui.add_uplot((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}), title="speed v_x [m/s]", aspect=1.6, scales=_PLAIN_X)
+            self.plot_ay = gui.add_uplot((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}), title="lateral acceleration a_y [m/s²]", aspect=1.6, scales=_PLAIN_X)
             self.planner = gui.add_dropdown("Planner", options=("2DI", "kinematic", "both"), initial_value="both")
             self.drive_time = gui.add_slider("Simulated time [s]", min=5.0, max=120.0, step=5.0, initial_value=20.0)
             self.drive_button = gui.add_button("Drive (closed loop)", disabled=not store.can_drive)
@@ -436,8 +437,8 @@ class CircuitPanel:
         self.plot_speed.remove()
         self.plot_ay.remove()
         with self._context():
-            self.plot_speed = self.gui.add_uplot((t, *speeds), series, title="speed v_x [m/s]", aspect=1.6, order=orders[0])
-            self.plot_ay = self.gui.add_uplot((t, *ays), series, title="lateral acceleration a_y [m/s²]", aspect=1.6, order=orders[1])
+            self.plot_speed = self.gui.add_uplot((t, *speeds), series, title="speed v_x [m/s]", aspect=1.6, order=orders[0], scales=_PLAIN_X)
+            self.plot_ay = self.gui.add_uplot((t, *ays), series, title="lateral acceleration a_y [m/s²]", aspect=1.6, order=orders[1], scales=_PLAIN_X)
 
     def _set_slider(self, t: float) -> None:
         self._slider_value = round(t / 0.05) * 0.05
