@@ -59,6 +59,8 @@ BATCH_SIZE = 8192
 """Rollouts integrated together in one compiled call (the last batch of a condition is padded)."""
 _BATCH_CHOICES = (2048, 4096, BATCH_SIZE)
 """Batch sizes for large conditions; the one that pads least is used (few compiled shapes)."""
+_UNROLL_SUBSTEPS = 2
+"""Up to this many RK4 sub-steps are unrolled in the compiled step; more run in a fori_loop."""
 _DRAW_BLOCK = 4096
 """Controls drawn per PRNG fold (independent of BATCH_SIZE, so batching never changes samples)."""
 
@@ -161,7 +163,12 @@ def _compiled_sampler(vehicle: VehicleParams, substeps: int, dtype: str, batch: 
         def body(carry, x):
             state, acc = carry
             w_k, t_k = x
-            state = step(vehicle, state, control, mu, dt_s, substeps)
+            if substeps <= _UNROLL_SUBSTEPS:
+                state = step(vehicle, state, control, mu, dt_s, substeps)
+            else:
+                # Slow conditions need many sub-steps: loop instead of unrolling them (compile time).
+                h = dt_s / substeps
+                state = jax.lax.fori_loop(0, substeps, lambda _, s: step(vehicle, s, control, mu, h, 1), state)
             pos = jnp.stack([state[0] - vx0 * t_k, state[1], state[2]])
             return (state, acc + w_k * pos), None
 

@@ -1,0 +1,119 @@
+"""Algorithm 1 (core.envelope): the streaming quadratic fit, physical ranges of the sampled
+envelope, reproducibility, argument validation. Cost: ~8k rollouts, ~30-60 s on 2 shared cores."""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from nearlimits.core import GRAVITY_MPS2, ParameterError, StateError, berline, rollout, initial_state
+from nearlimits.core.envelope import (
+    draw_controls, fit_accelerations, quadratic_fit_weights, sample_envelope, sampling_substeps,
+)
+
+CAR = berline()
+
+
+@pytest.fixture(scope="module")
+def cloud20():
+    """20 m/s, mu 1, v_y0 0: the paper's reference condition."""
+    return sample_envelope(CAR, 20.0, 0.0, 1.0, n_samples=4096, seed=0)
+
+
+def test_streaming_weights_recover_known_acceleration_exactly():
+    n, dt = 100, 1e-3
+    t = np.arange(n + 1) * dt
+    w = quadratic_fit_weights(n, dt)
+    for x0, v0, a in [(0.0, 20.0, -9.3), (3.0, -1.5, 4.2), (0.0, 0.0, 0.0), (-2.0, 7.0, 123.4)]:
+        x = x0 + v0 * t + 0.5 * a * t**2
+        assert 2.0 * w @ x == pytest.approx(a, rel=1e-9, abs=1e-9)
+        assert fit_accelerations(t, x[:, None])[0] == pytest.approx(a, rel=1e-9, abs=1e-9)
+    # The weights annihilate constants and lines: subtracting v_x0 t from X changes nothing.
+    assert abs(w.sum()) < 1e-6 and abs(w @ t) < 1e-9
+
+
+def test_streaming_fit_equals_fit_of_stored_trajectory(cloud20):
+    state0 = initial_state(CAR, 20.0, 0.0, jnp.float32)
+    sub = sampling_substeps(CAR, 20.0, 0.1, 1e-3)
+    t = np.arange(101) * 1e-3
+    for i in (0, 1, 2, 3):
+        traj = np.asarray(rollout(CAR, state0, jnp.asarray(cloud20.controls[i], jnp.float32), 1.0, 100, 1e-3, sub))
+        ref = fit_accelerations(t, traj[:, :3].astype(np.float64))
+        np.testing.assert_allclose(cloud20.accel[i], ref, atol=2e-3)
+
+
+def test_envelope_ranges_at_20mps(cloud20):
+    a = cloud20.accel
+    assert a.shape == (4096, 3) and cloud20.controls.shape == (4096, 3)
+    # From zero side-slip, within 0.1 s only the front axle builds lateral force.
+    assert 4.5 <= np.abs(a[:, 1]).max() <= 8.0
+    assert -11.0 <= a[:, 0].min() <= -8.0
+    assert 3.5 <= a[:, 0].max() <= 5.0
+
+
+def test_controls_cover_the_box_uniformly(cloud20):
+    u = cloud20.controls
+    lo, hi = np.array(CAR.control_lower), np.array(CAR.control_upper)
+    assert np.all(u >= lo - 1e-3) and np.all(u <= hi + 1e-3)
+    frac = (u - lo) / (hi - lo)
+    # Uniform on [0, 1]: mean 1/2 within 4 sigma (sigma = 1/sqrt(12 n)).
+    assert np.all(np.abs(frac.mean(axis=0) - 0.5) < 4.0 / math.sqrt(12 * len(u)))
+
+
+def test_lateral_acceleration_is_symmetric(cloud20):
+    ay = cloud20.accel[:, 1]
+    sigma = ay.std()
+    assert abs(ay.mean()) < 4.0 * sigma / math.sqrt(ay.size)
+    q05, q95 = np.quantile(ay, [0.05, 0.95])
+    assert abs(q05 + q95) < 0.25
+    assert abs(ay.max() + ay.min()) < 0.3
+
+
+def test_low_friction_limits_lateral_acceleration():
+    s = sample_envelope(CAR, 20.0, 0.0, 0.3, n_samples=4096, seed=0)  # cloud20's compiled shape
+    ay_max = np.abs(s.accel[:, 1]).max()
+    assert ay_max <= 0.3 * GRAVITY_MPS2 * 1.25
+    assert ay_max >= 0.3 * GRAVITY_MPS2 * 0.4  # and friction is still used
+
+
+def test_same_seed_same_samples(cloud20):
+    a = sample_envelope(CAR, 20.0, n_samples=64, seed=0)
+    b = sample_envelope(CAR, 20.0, n_samples=64, seed=0)
+    c = sample_envelope(CAR, 20.0, n_samples=64, seed=1)
+    np.testing.assert_array_equal(a.accel, b.accel)
+    np.testing.assert_array_equal(a.controls, b.controls)
+    assert not np.allclose(a.controls, c.controls)
+    # The first k samples of a larger draw are the draw of k (batching never changes samples).
+    np.testing.assert_array_equal(a.controls, cloud20.controls[:64])
+    np.testing.assert_allclose(a.accel, cloud20.accel[:64], atol=1e-4)
+    np.testing.assert_array_equal(draw_controls(CAR, 10, 5), draw_controls(CAR, 5000, 5)[:10])
+
+
+def test_no_nan_at_one_metre_per_second():
+    s = sample_envelope(CAR, 1.0, 0.0, 1.0, n_samples=64, seed=0)
+    assert np.all(np.isfinite(s.accel))
+    # Braking cannot exceed what friction allows even where the car stops within the horizon.
+    assert s.accel[:, 0].min() > -15.0
+
+
+def test_float64_agrees_with_float32():
+    a = sample_envelope(CAR, 20.0, n_samples=64, seed=3, dtype="float32")
+    b = sample_envelope(CAR, 20.0, n_samples=64, seed=3, dtype="float64")
+    np.testing.assert_allclose(a.accel, b.accel, atol=5e-3)
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"mu": 0.01}, "mu"), ({"mu": 1.6}, "mu"), ({"mu": float("nan")}, "mu"),
+        ({"n_samples": 0}, "n_samples"), ({"n_samples": 10**7 + 1}, "n_samples"), ({"n_samples": 2.5}, "n_samples"),
+        ({"horizon_s": 0.001}, "horizon_s"), ({"horizon_s": 2.0}, "horizon_s"), ({"dtype": "float16"}, "dtype"),
+        ({"vx_mps": 0.1}, "vx"), ({"vx_mps": 10.0, "vy_mps": 11.0}, "vy"),
+    ],
+)
+def test_bad_arguments_name_the_bound(kwargs, field):
+    args = {"vx_mps": 20.0, **kwargs}
+    with pytest.raises((ParameterError, StateError)) as exc:
+        sample_envelope(CAR, n_samples=args.pop("n_samples", 16), **args)
+    assert str(exc.value).startswith(field)
