@@ -127,3 +127,20 @@ def test_port_move_is_detected_and_reported():
             handle.stop()
     finally:
         blocker.close()
+
+
+def test_create_app_serves_the_viewer_when_enabled(tmp_path, monkeypatch):
+    """The service's own factory (what `nearlimits serve` runs) mounts /viewer/ via attach_viewer."""
+    create_app = pytest.importorskip("nearlimits.server.app").create_app
+    from fastapi.testclient import TestClient
+
+    from nearlimits.server.settings import Settings
+    from nearlimits.server.viewer import viser_client_page
+
+    monkeypatch.setenv("NEARLIMITS_VIEWER_WARMUP", "0")  # no background JIT in the test suite
+    app = create_app(Settings(enable_viewer=True, viewer_port=_free_port(), data_dir=tmp_path))
+    with TestClient(app) as client:
+        handle = app.state.nearlimits.viewer
+        assert handle is not None and handle.url_path == "/viewer/"
+        r = client.get("/viewer/")
+        assert r.status_code == 200 and r.content == viser_client_page()
