@@ -129,6 +129,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
+        st.jobs.reopen()
+        st.requests.reopen()
         try:
             yield
         finally:

@@ -89,6 +89,7 @@ class JobManager:
 
     def __init__(self, workers: int, max_pending: int, max_kept: int, results_dir: Path | None = None,
                  write_json: Callable[[Path, Any], Any] | None = None):
+        self._workers = workers
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="nearlimits-job")
         self._jobs: OrderedDict[str, Job] = OrderedDict()
         self._lock = threading.Lock()
@@ -157,6 +158,13 @@ class JobManager:
             states = [j.status for j in self._jobs.values()]
         return states.count("queued"), states.count("running")
 
+    def reopen(self) -> None:
+        """Accept work again after :meth:`shutdown` (an app's lifespan may run more than once)."""
+        with self._lock:
+            if self._closed:
+                self._executor = ThreadPoolExecutor(max_workers=self._workers, thread_name_prefix="nearlimits-job")
+                self._closed = False
+
     def shutdown(self, wait: bool = False) -> None:
         with self._lock:
             self._closed = True
@@ -177,9 +185,11 @@ class RequestPool:
     """Request-scoped computations (envelope, quality) off the event loop, cancelled on disconnect."""
 
     def __init__(self, workers: int):
+        self._workers = workers
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="nearlimits-req")
         self._lock = threading.Lock()
         self._active = 0
+        self._closed = False
 
     @property
     def active(self) -> int:
@@ -222,5 +232,13 @@ class RequestPool:
                 # Nobody awaits it any more: consume its Cancelled so asyncio does not log it.
                 future.add_done_callback(lambda f: f.cancelled() or f.exception())
 
+    def reopen(self) -> None:
+        with self._lock:
+            if self._closed:
+                self._executor = ThreadPoolExecutor(max_workers=self._workers, thread_name_prefix="nearlimits-req")
+                self._closed = False
+
     def shutdown(self) -> None:
+        with self._lock:
+            self._closed = True
         self._executor.shutdown(wait=False, cancel_futures=True)
