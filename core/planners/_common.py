@@ -164,8 +164,9 @@ class FrenetMPC:
         self.last_controls: np.ndarray | None = None
         """Controls of the last returned plan, (N, nu): (a_x, a_y, a_psi) or (a, delta)."""
         self._prev: tuple[np.ndarray, np.ndarray] | None = None  # (X (N+1, nx) absolute s, U (N, nu))
-        # one NLP per number of obstacles in reach (0 .. max_obstacles, each built on first need):
-        # unused slots cost evaluation time and IPOPT iterations (about 3x more without this)
+        # one NLP without obstacle slots (no obstacle in reach) and one with a slot per given
+        # obstacle (up to max_obstacles), each built on first need; a slot-free NLP needs about 3x
+        # fewer IPOPT iterations than one full of unused slots
         self._variants: dict[int, dict] = {}
         self._M = -1
         self._select(0)
@@ -314,16 +315,24 @@ class FrenetMPC:
         L = self.track.length_m
         reach = o.v_max_mps * o.horizon_s * 0.5 + 50.0
         near = []
-        for ob in obstacles:
+        for index, ob in enumerate(obstacles):
             ds = (ob.s_m - s_local0 + 0.5 * L) % L - 0.5 * L
             if -20.0 <= ds <= max(reach, x_guess[-1, 0] - s_local0 + 20.0):
-                near.append((abs(ds), s_local0 + ds, ob))
-        near.sort(key=lambda t: t[0])
-        self._select(min(len(near), o.max_obstacles))
-        M = self._M
+                near.append((abs(ds), index, s_local0 + ds, ob))
+        M = min(len(obstacles), o.max_obstacles)
+        if not near:
+            M = 0
+        if len(obstacles) <= M:
+            # one slot per given obstacle, in the given order: the same obstacle keeps its slot (and
+            # its multipliers carry over) while obstacles enter and leave the horizon
+            chosen = [(index, s_o, ob) for _, index, s_o, ob in near]
+        else:
+            near.sort(key=lambda t: t[0])
+            chosen = [(j, s_o, ob) for j, (_, _, s_o, ob) in enumerate(near[:M])]
+        self._select(M)
         P = np.zeros((5, M))
         P[2:4, :] = 1.0
-        for j, (_, s_o, ob) in enumerate(near[:M]):
+        for j, s_o, ob in chosen:
             metric = max(0.1, 1.0 - ob.n_m * float(self.track.curvature(ob.s_m)))
             P[:, j] = (s_o, ob.n_m, (ob.radius_m + o.half_length_m + o.obstacle_margin_m) / metric,
                        ob.radius_m + o.half_width_m + o.obstacle_margin_m, 1.0)
@@ -414,8 +423,7 @@ class FrenetMPC:
         """Build now the NLPs that these obstacles may need (each ~0.2-0.5 s), so that no replan
         inside a real-time loop pays a build. Optional: plan() builds them on first need."""
         M = self._M
-        for m in range(min(len(obstacles), self.options.max_obstacles) + 1):
-            self._select(m)
+        self._select(min(len(obstacles), self.options.max_obstacles))
         self._select(max(M, 0))
 
     def reset(self) -> None:
@@ -488,7 +496,7 @@ class FrenetMPC:
         ix0 = np.array([i[0] for i in self._ix])
         try:
             # the track model is linearised around the guess's s: when the solution moved further
-            # than a quarter interval, re-linearise around it and solve again (at most twice)
+            # than half an interval, re-linearise around it and solve again (at most twice)
             for _ in range(3):
                 args["p"] = np.concatenate([u_prev, self._track_params(s_guess).ravel(order="F"), P_obs.ravel(order="F")])
                 sol = solver(**args)
@@ -501,7 +509,7 @@ class FrenetMPC:
                     break
                 s_sol = wopt[ix0]
                 span = np.maximum(np.diff(s_guess, append=s_guess[-1] + 1.0), 0.5)
-                if np.all(np.abs(s_sol - s_guess) <= 0.25 * span + 0.25):
+                if np.all(np.abs(s_sol - s_guess) <= 0.5 * span + 0.5):
                     break
                 s_guess = s_sol
                 args.update(x0=wopt, lam_g0=np.asarray(sol["lam_g"]).ravel(), lam_x0=np.asarray(sol["lam_x"]).ravel())
