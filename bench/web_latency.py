@@ -22,7 +22,7 @@ import numpy as np
 def main() -> None:
     import viser
 
-    from nearlimits.web.envelope_view import DEBOUNCE_S, EnvelopeCache, EnvelopePanel, EnvelopeQuery
+    from nearlimits.web.envelope_view import COARSE_SAMPLES, DEBOUNCE_S, EnvelopeCache, EnvelopePanel, EnvelopeQuery, chunked_result
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=20_000)
@@ -31,8 +31,7 @@ def main() -> None:
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     cache = EnvelopeCache()
     t0 = time.perf_counter()
-    cache.get(EnvelopeQuery("berline", 20.0, 0.0, 0.95, 2_000))
-    cache.get(EnvelopeQuery("berline", 20.0, 0.0, 0.95, args.samples))
+    chunked_result(cache, EnvelopeQuery("berline", 20.0, 0.0, 0.95, args.samples), COARSE_SAMPLES)
     print(f"warm-up (JIT + first samples): {time.perf_counter() - t0:.1f} s")
     panel = EnvelopePanel(server.gui, server.scene, cache)
     panel.n.value = args.samples

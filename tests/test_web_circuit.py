@@ -153,6 +153,7 @@ def test_panel_plays_scrubs_and_shows_two_cars(viser_server):
         assert _wait(lambda: len(panel.view.cars) == 1)
     finally:
         panel.close()
+        panel.join()
 
 
 def test_store_drive_calls_the_closed_loop_and_keeps_its_replay():

@@ -20,6 +20,7 @@ from nearlimits.web.envelope_view import (
     EnvelopePanel,
     EnvelopeQuery,
     approximation_mesh,
+    chunked_result,
     point_colors,
     projection_image,
 )
@@ -121,6 +122,22 @@ def test_projection_image_shows_points_and_outline(paper):
     assert 0.05 < non_white < 0.8
 
 
+def test_chunks_merge_into_one_cloud_with_the_union_hull():
+    from scipy.spatial import ConvexHull
+
+    cache = EnvelopeCache(fake_sampler, vehicles=lambda name: None)
+    seen = []
+    r = chunked_result(cache, EnvelopeQuery("berline", 20.0, 0.0, 1.0, 2_000), 500, lambda k, n, m: seen.append((k, n, len(m.samples.accel))))
+    assert seen == [(0, 4, 500), (1, 4, 1000), (2, 4, 1500), (3, 4, 2000)]
+    assert r.query.n_samples == 2_000 and cache.cached(r.query) is r
+    direct = ConvexHull(np.asarray(r.samples.accel))
+    assert ConvexHull(r.hull_vertices).volume == pytest.approx(direct.volume, rel=1e-9)
+    # Stopping early caches nothing under the full query.
+    q2 = EnvelopeQuery("berline", 25.0, 0.0, 1.0, 2_000)
+    assert chunked_result(cache, q2, 500, lambda k, n, m: False) is None
+    assert cache.cached(q2) is None
+
+
 def test_cache_computes_each_condition_once_and_finds_the_nearest():
     calls = []
 
@@ -173,13 +190,17 @@ def test_panel_answers_coarse_then_full_off_the_callback_thread(viser_server):
     panel = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_a")
     try:
         assert _wait(lambda: "full" in panel.last_timings)
-        assert [n for _, n in threads] == [500, 20_000]  # coarse first, then the full count
+        # 20,000 samples as 40 chunks of the coarse size: one compiled shape, nothing sampled twice.
+        assert [n for _, n in threads] == [500] * 40
+        assert len(panel._current.samples.accel) == 20_000
+        assert len(set(panel._current.samples.seeds)) == 40
         assert all(name == "nearlimits-envelope" for name, _ in threads)
         assert panel.last_timings["coarse"] <= panel.last_timings["full"]
         assert "20,000 samples" in panel.status.content and " s after the request" in panel.status.content
         assert _wait(lambda: panel.plot_updates >= 1)
     finally:
         panel.close()
+        panel.join()
 
 
 def test_slider_storm_is_debounced_to_the_last_value(viser_server):
@@ -202,6 +223,7 @@ def test_slider_storm_is_debounced_to_the_last_value(viser_server):
         assert {m for m, _ in seen} == {0.3}
     finally:
         panel.close()
+        panel.join()
 
 
 def test_two_panels_keep_their_own_state(viser_server):
@@ -217,3 +239,5 @@ def test_two_panels_keep_their_own_state(viser_server):
     finally:
         a.close()
         b.close()
+        a.join()
+        b.join()

@@ -377,6 +377,10 @@ class CircuitPanel:
             camera.position = (cx, cy - 0.55 * size, 0.75 * size)
             camera.look_at = (cx, cy, 0.0)
 
+    def join(self, timeout_s: float = 5.0) -> None:
+        """Wait for the playback clock to stop (after close())."""
+        self._thread.join(timeout_s)
+
     def close(self) -> None:
         self._closed = True
         self._cancel.set()

@@ -239,7 +239,7 @@ class EnvelopeResult:
 class EnvelopeCache:
     """Thread-safe LRU of results shared by every tab; one sampling at a time on this machine."""
 
-    def __init__(self, sampler: Sampler | None = None, vehicles: Callable[[str], Any] | None = None, size: int = 24):
+    def __init__(self, sampler: Sampler | None = None, vehicles: Callable[[str], Any] | None = None, size: int = 256):
         self._sampler = sampler
         self._vehicles = vehicles
         self._size = size
@@ -271,6 +271,12 @@ class EnvelopeCache:
 
         return min(items, key=dist)
 
+    def put(self, result: EnvelopeResult) -> None:
+        with self._lock:
+            self._items[result.query] = result
+            while len(self._items) > self._size:
+                self._items.popitem(last=False)
+
     def get(self, q: EnvelopeQuery, progress: Callable[[float], None] | None = None) -> EnvelopeResult:
         with self._lock:
             if q in self._items:
@@ -292,6 +298,61 @@ class EnvelopeCache:
             while len(self._items) > self._size:
                 self._items.popitem(last=False)
         return result
+
+
+@dataclasses.dataclass(frozen=True)
+class MergedSamples:
+    """Samples of several seeded chunks of one condition, stacked (same fields the view reads)."""
+
+    accel: np.ndarray
+    controls: np.ndarray
+    vx_mps: float
+    vy_mps: float
+    mu: float
+    seeds: tuple[int, ...]
+
+
+def merge_results(query: EnvelopeQuery, parts: list[EnvelopeResult]) -> EnvelopeResult:
+    """One result from chunks of the same condition; the hull of a union is the hull of the
+    chunks' hull vertices, so it costs a hull of a few hundred points, not of every sample."""
+    if len(parts) == 1:
+        return dataclasses.replace(parts[0], query=query)
+    accel = np.concatenate([np.asarray(p.samples.accel, dtype=float) for p in parts])
+    controls = np.concatenate([np.asarray(p.samples.controls, dtype=float) for p in parts])
+    hv, hf = hull_3d(np.concatenate([p.hull_vertices for p in parts]))
+    samples = MergedSamples(accel, controls, query.vx_mps, query.vy_mps, query.mu, tuple(p.query.seed for p in parts))
+    return EnvelopeResult(
+        query, samples, np.asarray(hv, dtype=float), _scene.outward_faces(hv, hf),
+        sum(p.sample_time_s for p in parts), sum(p.hull_time_s for p in parts),
+    )
+
+
+def chunked_result(cache: "EnvelopeCache", query: EnvelopeQuery, chunk: int, on_chunk=None, progress=None) -> EnvelopeResult | None:
+    """The result for ``query`` sampled as ceil(n / chunk) chunks of ``chunk`` samples.
+
+    Chunk k uses seed ``query.seed * 1000 + k`` (reproducible; the cloud is the same in every tab
+    but not point-for-point the one a single sample_envelope(n, seed) call draws). All chunks
+    have one compiled shape. ``on_chunk(k, n_chunks, merged_so_far)`` returning False stops early
+    (returns None); the complete result is cached under ``query``.
+    """
+    done = cache.cached(query)
+    if done is not None:
+        return done
+    chunk = max(1, min(chunk, query.n_samples))
+    n_chunks = -(-query.n_samples // chunk)
+    parts: list[EnvelopeResult] = []
+    for k in range(n_chunks):
+        size = min(chunk, query.n_samples - k * chunk)
+        stage = "coarse" if k == 0 and n_chunks > 1 else ("full" if k == n_chunks - 1 else "partial")
+        q = dataclasses.replace(query, n_samples=size, seed=query.seed * 1000 + k)
+        parts.append(cache.get(q, progress=progress(stage) if progress else None))
+        last = k == n_chunks - 1
+        merged = merge_results(query if last else dataclasses.replace(query, n_samples=(k + 1) * chunk), parts)
+        if last:
+            cache.put(merged)
+        if on_chunk is not None and on_chunk(k, n_chunks, merged) is False:
+            return None
+    return merged
 
 
 # --------------------------------------------------------------------------------------------
@@ -354,7 +415,8 @@ class EnvelopePanel:
         self.vx = gui.add_slider("v_x [m/s]", min=5.0, max=40.0, step=0.5, initial_value=20.0)
         self.vy = gui.add_slider("v_y [m/s]", min=-4.0, max=4.0, step=0.1, initial_value=0.0)
         self.mu = gui.add_slider("μ (friction)", min=0.2, max=1.2, step=0.05, initial_value=1.0)
-        self.n = gui.add_slider("Samples", min=2_000, max=100_000, step=1_000, initial_value=DEFAULT_SAMPLES)
+        # Steps of the chunk size: every chunk has the same compiled shape (no JIT on a new count).
+        self.n = gui.add_slider("Samples", min=coarse_samples, max=50 * coarse_samples, step=coarse_samples, initial_value=DEFAULT_SAMPLES)
         self.color = gui.add_dropdown("Colour by", options=COLOR_MODES, initial_value=COLOR_MODES[0])
         self.show_hull = gui.add_checkbox("Sampled hull", initial_value=True)
         self.show_approx = gui.add_checkbox("Convex approximation", initial_value=True)
@@ -402,6 +464,11 @@ class EnvelopePanel:
             self._closed = True
             self._cond.notify_all()
 
+    def join(self, timeout_s: float = 10.0) -> None:
+        """Wait for the worker threads to finish their current step (after close())."""
+        for t in (self._thread, self._plot_thread):
+            t.join(timeout_s)
+
     def _toggle(self) -> None:
         v = self.view
         for h in (v.hull, v.hull_wire):
@@ -443,23 +510,28 @@ class EnvelopePanel:
             return
         n_full = int(self.n.value)
         t_start = time.perf_counter()
-        if self.cache.cached(self.query(n_full)) is None:
-            # Nothing exact yet: the nearest condition already computed shows at once (labelled
-            # as such) while the coarse and then the full cloud are sampled.
-            near = self.cache.nearest(self.query(n_full))
-            if near is not None and near is not self._current:
-                self._show(near, "nearest computed condition (preview)", t_start)
-        if n_full > self.coarse_samples and self.cache.cached(self.query(n_full)) is None:
-            coarse = self.cache.get(self.query(self.coarse_samples), progress=self._progress("coarse", generation))
+        full_query = self.query(n_full)
+        done = self.cache.cached(full_query)
+        if done is not None:
+            self._show(done, "full", t_start)
+            return
+        # Nothing exact yet: the nearest condition already computed shows at once (labelled as
+        # such) while this one is sampled.
+        near = self.cache.nearest(full_query)
+        if near is not None and near is not self._current:
+            self._show(near, "nearest computed condition (preview)", t_start)
+        # The full cloud is sampled in seeded chunks (see chunked_result): the first chunk is the
+        # coarse answer, later chunks thicken the cloud on screen, nothing is sampled twice, and
+        # a slider move is picked up after at most one chunk (~1 s on 2 CPU cores).
+        def on_chunk(k: int, n_chunks: int, merged: EnvelopeResult) -> bool:
             if self._stale(generation):
-                return
-            self._show(coarse, "coarse", t_start)
-        if self._stale(generation):
-            return
-        full = self.cache.get(self.query(n_full), progress=self._progress("full", generation))
-        if self._stale(generation):
-            return
-        self._show(full, "full", t_start)
+                return False
+            stage = "coarse" if k == 0 and n_chunks > 1 else ("full" if k == n_chunks - 1 else "partial")
+            if stage != "partial" or k % 2 == 1:  # every other partial redraw is enough
+                self._show(merged, stage, t_start)
+            return True
+
+        chunked_result(self.cache, full_query, self.coarse_samples, on_chunk, progress=lambda stage: self._progress(stage, generation))
 
     def _progress(self, stage: str, generation: int) -> Callable[[float], None]:
         def report(fraction: float) -> None:

@@ -12,7 +12,7 @@ import threading
 from typing import Any, Callable
 
 from .circuit_view import CircuitPanel, ReplayStore
-from .envelope_view import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeCache, EnvelopePanel, EnvelopeQuery, Sampler
+from .envelope_view import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeCache, EnvelopePanel, EnvelopeQuery, Sampler, chunked_result
 
 log = logging.getLogger("nearlimits.viewer")
 
@@ -67,12 +67,10 @@ class ViewerApp:
         name = vehicle or self.vehicles[0]
 
         def run() -> None:
-            for n in (self.coarse_samples, DEFAULT_SAMPLES):
-                try:
-                    self.cache.get(EnvelopeQuery(name, vx_mps, 0.0, 1.0, n))
-                except Exception as exc:  # a warm-up failure must not stop the server
-                    log.warning("envelope warm-up failed: %s", exc)
-                    return
+            try:
+                chunked_result(self.cache, EnvelopeQuery(name, vx_mps, 0.0, 1.0, DEFAULT_SAMPLES), self.coarse_samples)
+            except Exception as exc:  # a warm-up failure must not stop the server
+                log.warning("envelope warm-up failed: %s", exc)
 
         t = threading.Thread(target=run, name="nearlimits-warmup", daemon=True)
         t.start()
@@ -121,4 +119,7 @@ class ViewerApp:
         for s in sessions:
             s["envelope"].close()
             s["circuit"].close()
+        for s in sessions:
+            s["envelope"].join(5.0)
+            s["circuit"].join(2.0)
         self.server.stop()
