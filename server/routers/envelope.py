@@ -71,9 +71,12 @@ async def envelope(
     if want_npz:
         return Response(npz_bytes(result, req, cached), media_type="application/octet-stream",
                         headers={"Content-Disposition": 'attachment; filename="envelope.npz"'})
-    return schemas.EnvelopeResponse(
-        vehicle=result.vehicle, vx=req.vx, vy=req.vy, mu=req.mu, samples=req.samples, seed=req.seed,
-        horizon_s=req.horizon_s, summary=schemas.EnvelopeSummary(**result.summary, cached=cached),
-        hull=schemas.Hull(vertices=result.hull_vertices.tolist(), faces=result.hull_faces.tolist()),
-        accelerations=result.accel.tolist() if req.include_points else None, units=UNITS,
-    )
+    # Built as a plain dict and encoded once: validating 10^4 x 3 floats through the response
+    # model costs more than the cached lookup itself (the schema still documents this shape).
+    content = {
+        "vehicle": result.vehicle, "vx": req.vx, "vy": req.vy, "mu": req.mu, "samples": req.samples, "seed": req.seed,
+        "horizon_s": req.horizon_s, "summary": {**result.summary, "cached": cached},
+        "hull": {"vertices": result.hull_vertices.tolist(), "faces": result.hull_faces.tolist()},
+        "accelerations": result.accel.tolist() if req.include_points else None, "units": UNITS,
+    }
+    return Response(json.dumps(content, allow_nan=False, separators=(",", ":")), media_type="application/json")
