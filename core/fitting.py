@@ -110,17 +110,21 @@ def fit_polytope_b(samples: Sequence[EnvelopeSamples], rows=PAPER_ROWS, row_cove
     return tuple(float(x) for x in b)
 
 
-def _apsi_bounds(approx: ConvexApproximation, box_xy: np.ndarray) -> Optional[tuple[float, float]]:
-    """Range of a_psi over {A a <= b} with (a_X, a_Y) in the box: two small LPs; None if unbounded."""
+def _box_bounds(approx: ConvexApproximation, box_xy: np.ndarray) -> list[Optional[tuple[float, float]]]:
+    """Range of each of (a_X, a_Y, a_psi) over {A a <= b} with (a_X, a_Y) in the box (small LPs);
+    None for an axis the rows leave unbounded."""
     A, b = np.asarray(approx.A), np.asarray(approx.b)
     bounds = [tuple(box_xy[0]), tuple(box_xy[1]), (None, None)]
-    out = []
-    for sign in (1.0, -1.0):
-        res = linprog(np.array([0.0, 0.0, sign]), A_ub=A, b_ub=b, bounds=bounds, method="highs")
-        if res.status != 0:
-            return None
-        out.append(res.x[2])
-    return out[0], out[1]
+    out: list[Optional[tuple[float, float]]] = []
+    for axis in range(3):
+        ends = []
+        for sign in (1.0, -1.0):
+            c = np.zeros(3)
+            c[axis] = sign
+            res = linprog(c, A_ub=A, b_ub=b, bounds=bounds, method="highs")
+            ends.append(res.x[axis] if res.status == 0 else None)
+        out.append(None if None in ends else (float(ends[0]), float(ends[1])))
+    return out
 
 
 def cloud_quality(approx: ConvexApproximation, accel, v_mps: float, n_mc: int = 20_000, seed: int = 0) -> dict[str, float]:
@@ -132,13 +136,16 @@ def cloud_quality(approx: ConvexApproximation, accel, v_mps: float, n_mc: int = 
     if hi_x <= lo_x:
         return {"coverage": coverage, "false_feasible": 0.0, "approx_volume": 0.0, "hull_volume": _hull_volume(a)}
     box_xy = np.array([[lo_x, hi_x], [-approx.beta_mps2, approx.beta_mps2]])
-    psi = _apsi_bounds(approx, box_xy)
-    if psi is None:  # rows do not bound a_psi: use a box well beyond the samples
+    ranges = _box_bounds(approx, box_xy)
+    if ranges[2] is None:  # rows do not bound a_psi: use a box well beyond the samples
         span = np.abs(a[:, 2]).max() * 2.0 + 1.0
-        psi = (-span, span)
+        ranges[2] = (-span, span)
+    ranges = [r if r is not None else tuple(box_xy[i]) for i, r in enumerate(ranges)]
     rng = np.random.default_rng(seed)
-    lows = np.array([lo_x, -approx.beta_mps2, psi[0]])
-    highs = np.array([hi_x, approx.beta_mps2, psi[1]])
+    lows = np.array([r[0] for r in ranges])
+    highs = np.array([r[1] for r in ranges])
+    if np.any(highs <= lows):
+        return {"coverage": coverage, "false_feasible": 0.0, "approx_volume": 0.0, "hull_volume": _hull_volume(a)}
     mc = lows + rng.random((n_mc, 3)) * (highs - lows)
     inside = approx.contains(mc, v_mps)
     n_inside = int(inside.sum())
