@@ -194,3 +194,16 @@ def test_make_planner_rejects_unknown_names(spielberg):
         make_planner("mpcc", spielberg)
     with pytest.raises(ParameterError, match="step_s"):
         make_planner("2di", spielberg, step_s=0.0)
+
+
+def test_obstacle_across_the_start_line_is_seen(spielberg):
+    """An obstacle just after s = 0 is ahead of a car just before the line (periodic s)."""
+    planner = make_planner("2di", spielberg)
+    L = spielberg.length_m
+    ob = Obstacle(s_m=25.0, n_m=0.0, radius_m=1.0)
+    plan = planner.plan(PlannerState(L - 20.0, 0.0, 0.0, 15.0, 0.0, 0.0), (ob,))
+    assert plan.success and plan.s_m[-1] > L + 35.0
+    t = np.linspace(0, plan.t_s[-1], 301)
+    X, Y = spielberg.from_frenet(np.interp(t, plan.t_s, plan.s_m), np.interp(t, plan.t_s, plan.n_m))
+    Xo, Yo = spielberg.from_frenet(ob.s_m, ob.n_m)
+    assert np.min(np.hypot(X - Xo, Y - Yo)) >= ob.radius_m + planner.options.half_width_m

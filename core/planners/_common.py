@@ -17,14 +17,17 @@ The track's curvature and widths enter as CasADi linear interpolants over two la
 (not frozen at the guess); the NLP's s starts at s_0 mod L and the plan is shifted back to the
 caller's (possibly multi-lap) s.
 
-Obstacles: the car's centre must stay outside the super-ellipse
-((s - s_o) m_o / (r + l_half + margin))^4 + ((n - n_o) / (r + w_half + margin))^4 >= 1 around a disc
-(s_o, n_o, r), with m_o = 1 - n_o kappa(s_o) the local metric (a step ds at offset n_o is m_o ds
-metres on the ground). The power 4 (not 2) follows the rounded rectangle that the car's footprint
-sweeps around a disc: an ellipse would let the car's corner clip the obstacle. It is enforced at
-the nodes and at ``obstacle_substeps`` points between them (nodes are 12 m apart at 60 m/s). The constraint is non-convex; which side
-the car passes is decided by the initial guess: guess points inside an obstacle are moved to the
-side with more free width. The solver then keeps that side (the warm start carries it).
+Obstacles: a side choice, then a smooth one-sided clearance. For a disc (s_o, n_o, r) the planner
+first decides once whether to pass left or right (side = +1 / -1: the side the previous plan
+already passes on, else the side with more free width; kept for the rest of the run), then
+requires side (n - n_o) >= a_n (1 - x^4), x = (s - s_o) / (1.4 a_s), with semi-axes
+a_n = r + w_half + margin and a_s = (r + l_half + margin) / m_o, m_o = 1 - n_o kappa(s_o) the local
+metric (a step ds at offset n_o is m_o ds metres on the ground). Where |x| < 1 the car's centre
+must be beyond a flat-topped bump that covers the rounded rectangle the car's footprint sweeps
+around the disc; far away the bound is inactive. A Euclidean (elliptic) clearance was tried first:
+from a guess through the obstacle its lateral gradient vanishes and IPOPT often chose to brake to a
+stop in front of it; the side-constrained form always has a lateral gradient. It is enforced at the
+nodes and at ``obstacle_substeps`` points between them (nodes are 12 m apart at 60 m/s).
 
 Terminal set: maximising s_N alone lets the plan end at a speed from which the next corner cannot
 be taken (a 3 s horizon does not see far enough to brake from 60 m/s). A speed profile
@@ -51,6 +54,8 @@ from .._errors import ParameterError
 from ..track import Track
 from .base import Obstacle, Plan, PlannerState
 
+SIDE_BUMP_WIDTH = 1.4
+"""Along-s scale of the side constraint's quartic bump, in obstacle semi-axes (see module doc)."""
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -168,6 +173,7 @@ class FrenetMPC:
         # obstacle (up to max_obstacles), each built on first need; a slot-free NLP needs about 3x
         # fewer IPOPT iterations than one full of unused slots
         self._variants: dict[int, dict] = {}
+        self._sides: dict[tuple, float] = {}
         self._M = -1
         self._select(0)
 
@@ -200,7 +206,7 @@ class FrenetMPC:
 
         def lin(k, row, s):
             return P_trk[row, k] + P_trk[row + 1, k] * (s - P_trk[0, k])
-        P_obs = ca.SX.sym("obs", 5, M)  # rows: s_o, n_o, semi-axis along s (scaled), semi-axis n, active
+        P_obs = ca.SX.sym("obs", 6, M)  # rows: s_o, n_o, semi-axis along s (scaled), semi-axis n, active, side
 
         f = lambda x, u, k: self._rhs(x, u, lin(k, 1, x[0]))  # noqa: E731
 
@@ -240,10 +246,10 @@ class FrenetMPC:
                     s_q = X[k - 1][0] + frac * (s_k - X[k - 1][0])
                     n_q = X[k - 1][1] + frac * (n_k - X[k - 1][1])
                     for j in range(M):
-                        ds = (s_q - P_obs[0, j]) / P_obs[2, j]
-                        dn = (n_q - P_obs[1, j]) / P_obs[3, j]
+                        x = (s_q - P_obs[0, j]) / (SIDE_BUMP_WIDTH * P_obs[2, j])
+                        clearance = P_obs[5, j] * (n_q - P_obs[1, j]) - P_obs[3, j] * (1.0 - x**4)
                         # an unused slot (active = 0) reads 1 + eo >= 0: never active, not degenerate
-                        g += [P_obs[4, j] * (ds**4 + dn**4 - 2.0) + 1.0 + EO[k]]
+                        g += [P_obs[4, j] * (clearance - 1.0) + 1.0 + EO[k]]
                         lbg += [0.0]
                         ubg += [ca.inf]
             if k < N:
@@ -330,14 +336,36 @@ class FrenetMPC:
             near.sort(key=lambda t: t[0])
             chosen = [(j, s_o, ob) for j, (_, _, s_o, ob) in enumerate(near[:M])]
         self._select(M)
-        P = np.zeros((5, M))
+        P = np.zeros((6, M))
         P[2:4, :] = 1.0
         for j, s_o, ob in chosen:
             metric = max(0.1, 1.0 - ob.n_m * float(self.track.curvature(ob.s_m)))
-            P[:, j] = (s_o, ob.n_m, (ob.radius_m + o.half_length_m + o.obstacle_margin_m) / metric,
-                       ob.radius_m + o.half_width_m + o.obstacle_margin_m, 1.0)
+            a_s = (ob.radius_m + o.half_length_m + o.obstacle_margin_m) / metric
+            a_n = ob.radius_m + o.half_width_m + o.obstacle_margin_m
+            side = self._pass_side(ob, s_o, a_s, a_n, x_guess)
+            P[:, j] = (s_o, ob.n_m, a_s, a_n, 1.0, side)
             self._push_guess_aside(x_guess, P[:, j], s_o)
         return P
+
+    def _pass_side(self, ob: Obstacle, s_o: float, a_s: float, a_n: float, x_guess: np.ndarray) -> float:
+        """+1 to pass on the left, -1 on the right; decided once per obstacle and then kept.
+
+        First decision: the side the guess (the previous plan, shifted) already passes on, if it
+        clears the obstacle; otherwise the side with more free width beside it.
+        """
+        key = (round(ob.s_m, 3), round(ob.n_m, 3), round(ob.radius_m, 3))
+        if key in self._sides:
+            return self._sides[key]
+        near = np.abs(x_guess[1:, 0] - s_o) < a_s
+        offsets = x_guess[1:, 1][near] - ob.n_m
+        if near.any() and np.all(np.abs(offsets) >= a_n) and (np.all(offsets > 0) or np.all(offsets < 0)):
+            side = 1.0 if offsets[0] > 0 else -1.0
+        else:
+            room_left = float(self.track.width_left(ob.s_m)) - (ob.n_m + a_n)
+            room_right = float(self.track.width_right(ob.s_m)) + (ob.n_m - a_n)
+            side = 1.0 if room_left >= room_right else -1.0
+        self._sides[key] = side
+        return side
 
     def _track_params(self, s_guess: np.ndarray) -> np.ndarray:
         """Local linear models of curvature, widths and terminal speed around the guess's s.
@@ -371,16 +399,23 @@ class FrenetMPC:
         return np.interp(np.mod(s_m, L), np.append(self.track.s_m, L), np.append(self._v_term, self._v_term[0]))
 
     def _push_guess_aside(self, x_guess: np.ndarray, p: np.ndarray, s_o: float) -> None:
-        """Move guess points inside an obstacle's ellipse to the side with more free width."""
-        s_c, n_c, a_s, a_n = p[:4]
-        inside = ((x_guess[:, 0] - s_c) / a_s) ** 2 + ((x_guess[:, 1] - n_c) / a_n) ** 2 < 1.0
-        inside[0] = False
-        if not np.any(inside):
+        """Bend the guess round an obstacle, to the side with more free width.
+
+        A guess through the obstacle's centre sits where the clearance constraint's lateral
+        gradient vanishes, and the solver then prefers braking to a stop in front of it. Points
+        within 1.2 semi-axes of the obstacle (along s) are moved just outside it, with a linear
+        taper over the next 1.3 semi-axes; the solver then refines the pass on that side.
+        """
+        s_c, n_c, a_s, a_n, _, side = p[:6]
+        ds = np.abs(x_guess[:, 0] - s_c)
+        weight = np.clip((2.5 * a_s - ds) / (1.3 * a_s), 0.0, 1.0)
+        weight[0] = 0.0
+        if not np.any(weight > 0.0):
             return
-        room_left = float(self.track.width_left(s_o)) - (n_c + a_n)
-        room_right = float(self.track.width_right(s_o)) + (n_c - a_n)
-        side = 1.0 if room_left >= room_right else -1.0
-        x_guess[inside, 1] = n_c + side * (a_n + 0.1)
+        target = n_c + side * (a_n + 0.2)
+        n = x_guess[:, 1]
+        needs = side * (n - target) < 0.0  # only move points that are not already past the target
+        x_guess[:, 1] = np.where(needs, (1.0 - weight) * n + weight * target, n)
 
     def _shifted(self, state: PlannerState) -> tuple[np.ndarray, np.ndarray] | None:
         """The previous plan advanced to the current state's s (absolute s), or None."""
@@ -427,7 +462,8 @@ class FrenetMPC:
         self._select(max(M, 0))
 
     def reset(self) -> None:
-        """Forget the warm start."""
+        """Forget the warm start and the obstacle passing sides."""
+        self._sides.clear()
         self._prev = None
         self._lam_g = None
         self._lam_x = None
