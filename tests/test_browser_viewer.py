@@ -161,7 +161,8 @@ def test_viewer_page_is_served_with_viser_subprotocol_relay(served, page):
     session = _session(handle)
     env = session["envelope"]
     _wait(lambda: "full" in env.last_timings and env.plot_updates >= 1, WAIT_S, "the full cloud and its plots")
-    page.get_by_text("full", exact=True).first.wait_for(timeout=20_000)
+    # The page shows the same (software WebGL on a busy CI machine can lag the server by seconds).
+    page.get_by_text("full", exact=True).first.wait_for(timeout=90_000)
     page.wait_for_timeout(1500)  # let software WebGL draw the new geometry
     before = page.screenshot()
     if SCREENSHOTS:

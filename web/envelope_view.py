@@ -527,7 +527,9 @@ class EnvelopePanel:
             if self._stale(generation):
                 return False
             stage = "coarse" if k == 0 and n_chunks > 1 else ("full" if k == n_chunks - 1 else "partial")
-            if stage != "partial" or k % 2 == 1:  # every other partial redraw is enough
+            # Redraw when the cloud has doubled (2x, 4x, 8x the coarse one) and at the end: the
+            # cloud visibly thickens without resending 10^4 points after every chunk.
+            if stage != "partial" or (k + 1) & k == 0:
                 self._show(merged, stage, t_start)
             return True
 
