@@ -8,14 +8,17 @@ t_k = k * step_s, k = 0..N (N = horizon_s / step_s):
                + rho_1 sum e_k + rho_2 sum e_k^2            exact penalty on the soft constraints
     subject to x_{k+1} = RK4(f, x_k, u_k, step_s)           the planner's own model in Frenet coordinates
                -(w_right(s_k) - h) - e_k <= n_k <= w_left(s_k) - h + e_k      track limits, h = car half-width
-               obstacle ellipses (see below), slack eo_k
+               obstacle clearance (see below), slack eo_k
                v_N <= v_term(s_N) + e_N                     terminal speed set (see below)
                model constraints (accelerations, steering...)
 
 Frames: s is the arc length of the track centreline, n the left offset, xi = psi - theta_track(s).
-The track's curvature and widths enter as CasADi linear interpolants over two laps, so s is exact
-(not frozen at the guess); the NLP's s starts at s_0 mod L and the plan is shifted back to the
-caller's (possibly multi-lap) s.
+The track's curvature, widths and terminal speed enter as local linear models in s around the
+guess (parameters of the NLP, see ``_track_params``): s stays a free variable and the models are
+re-fitted and the NLP solved again when the solution's s moves more than half an interval from the
+guess. Global CasADi interpolants over the whole lap were tried first: they made every function
+evaluation 2x slower and the generated C 6 MB. The NLP's s starts at s_0 mod L and the plan is
+shifted back to the caller's (possibly multi-lap) s.
 
 Obstacles: a side choice, then a smooth one-sided clearance. For a disc (s_o, n_o, r) the planner
 first decides once whether to pass left or right (side = +1 / -1: the side the previous plan
