@@ -47,7 +47,7 @@ from .model import IOMEGA, IPSI, IVX, IVY, IX, IY, IYAW, derivatives, step
 from .tire import magic_formula_forces
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
-REF_FIELDS = ("x_m", "y_m", "heading_rad", "kappa_1pm", "v_mps", "ax_mps2")
+REF_FIELDS = ("x_m", "y_m", "heading_rad", "kappa_1pm", "v_mps", "ax_mps2", "dist_m")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,14 +70,25 @@ class TrackingGains:
     """The curvature feedforward is read this far ahead along the reference (in the plan's time):
     steering -> slip angle -> lateral force takes about 0.1-0.2 s to build, and every new plan
     starts from the measured state assuming its lateral acceleration is available at once."""
+    yaw_damping_s: float = 0.1
+    """Steer per yaw-rate excess over the path's v kappa, rad per rad/s (counter-steer, ESC-like)."""
+    lateral_capability_mps2: float = 8.3
+    """Lateral acceleration the plant holds in a steady turn, m/s^2 (0.85 g: the berline's steady
+    limit with the book tire is about 8.6-8.7; the envelope's beta = 9.0 is the union over initial
+    side-slip). Planned speeds beyond sqrt(this / |kappa|) on the plan's path are lowered."""
     v_floor_mps: float = 5.0
     """Speed below which the scheduled lateral gains stop growing, m/s."""
-    friction_estimate: float = 0.95
-    """Friction the force distribution assumes (the tire's peak is 0.94-1.2), dimensionless."""
+    friction_estimate: float = 1.0
+    """Friction the force distribution assumes (the book tire's peak is 0.94-1.01 laterally and
+    about 1.2 longitudinally), dimensionless; the slip limiter catches what it overestimates."""
     slip_soft: float = 0.10
     """Slip ratio magnitude where the slip limiter starts reducing an axle's torque."""
     slip_hard: float = 0.20
     """Slip ratio magnitude where the slip limiter has removed all of an axle's torque."""
+    beta_soft_rad: float = 0.04
+    """Side-slip angle where the rear brakes start to come off, rad (2.3 deg)."""
+    beta_hard_rad: float = 0.08
+    """Side-slip angle where the rear brakes are fully off, rad (4.6 deg)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,8 +106,13 @@ class Reference:
     ax_mps2: np.ndarray
     """Planned longitudinal (body-frame CoM) acceleration, m/s^2."""
 
+    @property
+    def dist_m(self) -> np.ndarray:
+        """Cumulative length along the polyline, m."""
+        return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(self.x_m), np.diff(self.y_m)))])
+
     def stacked(self) -> np.ndarray:
-        """(6, M) array in REF_FIELDS order, the layout the jitted loop takes."""
+        """(7, M) array in REF_FIELDS order, the layout the jitted loop takes."""
         return np.stack([np.asarray(getattr(self, f), float) for f in REF_FIELDS])
 
 
@@ -128,6 +144,26 @@ def axle_cornering_stiffness(vehicle: VehicleParams) -> tuple[float, float]:
 
 
 @functools.lru_cache(maxsize=16)
+def braking_capability(vehicle: VehicleParams, mu: float = 1.0) -> float:
+    """Straight-line deceleration the plant can hold, m/s^2 (positive), with a 5 % margin.
+
+    Front: the brake torque limit 2 |T_f,min| / r_w or the front tires' grip under load transfer,
+    whichever is lower; rear likewise (the rear unloads as the car pitches forward). For the
+    berline the front brakes bind: 2 x 1500 / 0.313 = 9.6 kN + rear ~3.9 kN = 7.4 m/s^2, well
+    short of the envelope's a_X^min = -9.3 m/s^2 (reached only with steering, see REFERENCE).
+    """
+    m, g, h, L = vehicle.mass_kg, GRAVITY_MPS2, vehicle.cog_height_m, vehicle.wheelbase_m
+    a = mu * g
+    for _ in range(30):  # fixed point: the loads depend on the deceleration
+        fzf = m * (g * vehicle.lr_m + h * a) / L
+        fzr = m * (g * vehicle.lf_m - h * a) / L
+        ff = min(2.0 * -vehicle.torque_front_min_nm / vehicle.wheel_radius_m, mu * max(fzf, 0.0))
+        fr = min(2.0 * -vehicle.torque_rear_min_nm / vehicle.wheel_radius_m, mu * max(fzr, 0.0))
+        a = (ff + fr) / m
+    return 0.95 * a
+
+
+@functools.lru_cache(maxsize=16)
 def understeer_gradient(vehicle: VehicleParams) -> float:
     """Linear understeer gradient K_us = M/L (l_r/C_f - l_f/C_r), rad per (m/s^2)."""
     cf, cr = axle_cornering_stiffness(vehicle)
@@ -149,7 +185,7 @@ def _project(ref, x, y):
 
 
 def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state, ref, integral, mu_dt,
-                ref_dt_s: float = 0.01):
+                ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0):
     """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
 
     ``mu_dt`` = controller period dt (s) for the integral; ``ref_dt_s`` the time spacing of the
@@ -159,7 +195,7 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     vx, vy, r = state[IVX], state[IVY], state[IYAW]
     k, lam = _project(ref, x, y)
     at = lambda row: ref[row, k] + lam * (ref[row, k + 1] - ref[row, k])  # noqa: E731
-    xr, yr, hr, kappa, v_ref, ax_ref = (at(j) for j in range(6))
+    xr, yr, hr, kappa, v_ref, ax_ref, dist = (at(j) for j in range(7))
     m_ref = ref.shape[1]
     pos = jnp.clip(k + lam + gains.preview_s / ref_dt_s, 0.0, m_ref - 1.0)
     kp = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m_ref - 2)
@@ -178,12 +214,24 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     integral = jnp.clip(integral - gains.integral_rate_1ps * k_e * e * mu_dt, -gains.integral_limit_rad,
                         gains.integral_limit_rad)
     delta_ff = eff_len * kappa_ff
-    delta = delta_ff - k_e * e - k_chi * e_chi + integral
+    delta = delta_ff - k_e * e - k_chi * e_chi + integral - gains.yaw_damping_s * (r - vx * kappa)
     delta = jnp.clip(delta, -vehicle.steer_max_rad, vehicle.steer_max_rad)
 
     # ---- longitudinal: force demand ----
     m, rw, h, g = vehicle.mass_kg, vehicle.wheel_radius_m, vehicle.cog_height_m, GRAVITY_MPS2
-    a_cmd = ax_ref + gains.speed_gain_1ps * (v_ref - vx)
+    # Braking look-ahead: the highest speed from which every planned speed ahead on this plan can
+    # still be met braking at the plant's own capability. A planner whose model brakes harder than
+    # the plant (the envelope's a_X^min needs steering) is followed by braking earlier.
+    # The planned speeds are first capped where the plan's path curvature asks more lateral
+    # acceleration than the plant holds (path first, speed second).
+    ahead = ref[6] - dist
+    v_lat = jnp.sqrt(gains.lateral_capability_mps2 / jnp.maximum(jnp.abs(ref[3]), 1e-6))
+    v_plan = jnp.minimum(ref[4], v_lat)
+    v_reach = jnp.sqrt(v_plan**2 + 2.0 * brake_cap_mps2 * jnp.maximum(ahead, 0.0))
+    v_allow = jnp.min(jnp.where(ahead >= -0.5, v_reach, jnp.inf))
+    v_target = jnp.minimum(v_ref, v_allow)
+    a_cmd = ax_ref + gains.speed_gain_1ps * (v_target - vx)
+    a_cmd = jnp.where(vx > v_allow, jnp.minimum(a_cmd, -brake_cap_mps2 - gains.speed_gain_1ps * (vx - v_allow)), a_cmd)
     ay_est = vx * vx * kappa
     drag = 0.5 * vehicle.air_density_kgpm3 * vehicle.drag_area_m2 * vx * jnp.abs(vx)
     rolling = vehicle.tire.qsy1 * m * g
@@ -195,6 +243,13 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     mu_e = gains.friction_estimate
     cap_f = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzf) ** 2 - fyf**2, 0.0))
     cap_r = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzr) ** 2 - fyr**2, 0.0))
+    # The actuators' own limits (two wheels per axle) bound what an axle can take, so a front brake
+    # at its torque limit hands the rest to the rear (up to the rear's friction cap).
+    drive_now = f_total >= 0.0
+    lim_f = 2.0 * jnp.where(drive_now, vehicle.torque_front_max_nm, -vehicle.torque_front_min_nm) / rw
+    lim_r = 2.0 * jnp.where(drive_now, vehicle.torque_rear_max_nm, -vehicle.torque_rear_min_nm) / rw
+    cap_f = jnp.minimum(cap_f, lim_f)
+    cap_r = jnp.minimum(cap_r, lim_r)
 
     # Drive: split by the axles' torque limits (front-wheel drive: all front).
     tmax_f, tmax_r = vehicle.torque_front_max_nm, vehicle.torque_rear_max_nm
@@ -230,8 +285,12 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     span = gains.slip_hard - gains.slip_soft
     scale_f = jnp.clip((gains.slip_hard - jnp.maximum(slip[0], slip[1])) / span, 0.0, 1.0)
     scale_r = jnp.clip((gains.slip_hard - jnp.maximum(slip[2], slip[3])) / span, 0.0, 1.0)
+    # Stability: rear brakes come off as the side-slip angle grows (a sliding rear axle has no
+    # lateral grip to spare), from full at beta_soft to none at beta_hard.
+    beta = jnp.abs(jnp.arctan2(vy, jnp.maximum(vx, 0.1)))
+    scale_beta = jnp.clip((gains.beta_hard_rad - beta) / (gains.beta_hard_rad - gains.beta_soft_rad), 0.0, 1.0)
     t_f = t_f * scale_f
-    t_r = t_r * scale_r
+    t_r = t_r * scale_r * jnp.where(t_r < 0.0, scale_beta, 1.0)
 
     lo, hi = vehicle.control_lower, vehicle.control_upper
     t_f = jnp.clip(t_f, lo[0], hi[0])
@@ -244,9 +303,9 @@ LOG_FIELDS = ("lateral_error_m", "course_error_rad", "ax_mps2", "ay_mps2")
 """Per-step diagnostics the period integrator returns beside states and controls."""
 
 
-@functools.partial(jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s"))
+@functools.partial(jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s", "brake_cap_mps2"))
 def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0, integral0, ref, mu,
-               n_steps: int, dt_s: float = 1e-3, ref_dt_s: float = 0.01):
+               n_steps: int, dt_s: float = 1e-3, ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0):
     """Integrate the plant n_steps of dt_s (s) with the controller in the loop (both at dt_s).
 
     Returns (final state, final integral, states (n_steps, 14) after each step, controls
@@ -258,7 +317,7 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
 
     def body(carry, _):
         s, integ = carry
-        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s)
+        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2)
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]
         ay = d[IVY] + s[IYAW] * s[IVX]
@@ -269,5 +328,5 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
     return s_end, integ_end, states, controls, logs
 
 
-__all__ = ["TrackingGains", "Reference", "reference_from_samples", "understeer_gradient",
+__all__ = ["TrackingGains", "Reference", "reference_from_samples", "understeer_gradient", "braking_capability",
            "axle_cornering_stiffness", "control_law", "run_period", "LOG_FIELDS", "REF_FIELDS"]

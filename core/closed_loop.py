@@ -45,7 +45,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ._errors import ParameterError
-from ._tracking import LOG_FIELDS, Reference, TrackingGains, run_period, understeer_gradient
+from ._tracking import LOG_FIELDS, Reference, TrackingGains, braking_capability, run_period, understeer_gradient
 from .model import IPSI, IVX, IVY, IX, IY, IYAW, IROLL, STATE_SIZE, V_STOP_MPS
 from .planners.base import Obstacle, Plan, PlannerState
 from .vehicle import GRAVITY_MPS2, VehicleParams, berline
@@ -236,6 +236,7 @@ def drive(
     import jax.numpy as jnp
 
     k_us = float(understeer_gradient(vehicle))
+    brake_cap = round(float(braking_capability(vehicle, mu)), 3)
     state = _initial_plant_state(vehicle, track, start_s_m, v0)
     integral = jnp.asarray(0.0, jnp.float64)
     mu_j = jnp.asarray(mu, jnp.float64)
@@ -333,7 +334,8 @@ def drive(
             break
 
         s_end, integral, states, controls, logs = run_period(
-            vehicle, gains, k_us, jnp.asarray(state, jnp.float64), integral, jnp.asarray(active_ref), mu_j, n_steps, DT_S)
+            vehicle, gains, k_us, jnp.asarray(state, jnp.float64), integral, jnp.asarray(active_ref), mu_j, n_steps, DT_S,
+            REF_DT_S, brake_cap)
         states = np.asarray(states)
         controls = np.asarray(controls)
         logs = np.asarray(logs)
@@ -392,6 +394,7 @@ def drive(
     T = np.concatenate(rec_t) if rec_t else np.zeros(0)
     C = np.concatenate(chk_states) if chk_states else np.zeros((0, STATE_SIZE))
     violations, max_violation = 0, 0.0
+    violation_list: list[dict] = []
     collisions = 0
     if len(C):
         cx, cy = footprint_corners(vehicle, C[:, IX], C[:, IY], C[:, IPSI])
@@ -401,6 +404,12 @@ def drive(
         worst = over.max(axis=1)
         violations = _runs(worst > 0.0)
         max_violation = float(max(0.0, worst.max()))
+        bad = worst > 0.0
+        starts = np.flatnonzero(bad & ~np.concatenate([[False], bad[:-1]]))
+        for i0 in starts:
+            i1 = i0 + int(np.argmax(~bad[i0:])) if not bad[i0:].all() else len(bad)
+            violation_list.append({"t_s": float((CHECK_EVERY_STEPS * (i0 + 1)) * DT_S), "s_m": float(np.asarray(s_c)[i0]),
+                                   "depth_m": float(worst[i0:i1].max()), "duration_s": float((i1 - i0) * CHECK_EVERY_STEPS * DT_S)})
         obs_xy = []
         for ob in obstacles:
             ox, oy = track.from_frenet(ob.s_m, ob.n_m)
@@ -427,6 +436,7 @@ def drive(
         "track": track.name,
         "laps": int(laps) if distance_m is None else None,
         "goal_distance_m": float(goal_m),
+        "start_s_m": float(start_s_m),
         "distance_m": distance,
         "completed": bool(completed),
         "cancelled": bool(cancelled),
@@ -440,6 +450,7 @@ def drive(
         "max_speed_mps": float(speed.max()) if speed.size else 0.0,
         "track_violations": int(violations),
         "max_track_violation_m": max_violation,
+        "violation_events": violation_list[:100],
         "collisions": int(collisions),
         "obstacles": len(obstacles),
         "replans": len(solve_times),

@@ -1,0 +1,229 @@
+"""``nearlimits drive`` (one closed-loop run) and ``nearlimits compare`` (the paper's Table I, Figs. 8-9)."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+PLANNERS = ("2di", "kinematic")
+
+
+def load_track_file(path: str | Path | None):
+    """The track in a TUM CSV file, or the default circuit (Spielberg) when None."""
+    try:
+        from nearlimits.server.io import load_track  # written by the tracks' owner
+    except ImportError:
+        load_track = None
+    if load_track is not None:
+        return load_track(path)
+    from nearlimits.core import NearLimitsError
+    from nearlimits.core.track import parse_tum_csv
+    from nearlimits.server.io import data_path
+
+    p = Path(path) if path is not None else data_path("tracks", "Spielberg.csv")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise NearLimitsError(f"track file {str(p)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise NearLimitsError(f"track file {str(p)!r} cannot be read: {exc}") from None
+    return parse_tum_csv(text, name=p.stem)
+
+
+def load_obstacles(path: str | Path):
+    """Obstacles from JSON: {"obstacles": [{"s_m", "n_m", "radius_m"}, ...]} or the bare list.
+
+    s_m: arc length along the centreline (m), n_m: left offset (m), radius_m in (0, 20] m.
+    """
+    from nearlimits.core import ParameterError
+    from nearlimits.core.planners import Obstacle
+    from nearlimits.server.io import read_json
+
+    data = read_json(path, "obstacles")
+    items = data.get("obstacles") if isinstance(data, dict) else data
+    if not isinstance(items, list):
+        raise ParameterError(f"{path}: obstacles", "must be a list of {s_m, n_m, radius_m} objects")
+    out = []
+    for i, item in enumerate(items):
+        if not isinstance(item, dict) or set(item) - {"s_m", "n_m", "radius_m", "name"} or not {"s_m", "n_m", "radius_m"} <= set(item):
+            raise ParameterError(f"{path}: obstacles[{i}]", "must be an object with s_m, n_m, radius_m (m) and an optional name")
+        vals = []
+        for key in ("s_m", "n_m", "radius_m"):
+            v = item[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ParameterError(f"{path}: obstacles[{i}].{key}", f"must be a finite number, got {v!r}")
+            vals.append(float(v))
+        if not 0.0 < vals[2] <= 20.0:
+            raise ParameterError(f"{path}: obstacles[{i}].radius_m", f"must be in (0, 20] m, got {vals[2]:g}")
+        out.append(Obstacle(*vals))
+    return tuple(out)
+
+
+def default_obstacles(track, count: int = 3):
+    """Obstacles for ``compare``: the shipped file for this track if there is one, otherwise discs
+    of radius 1 m on the centreline, spread over the lap (starting 300 m in)."""
+    from nearlimits.core.planners import Obstacle
+    from nearlimits.server.io import data_path
+
+    p = data_path("obstacles", f"{track.name.lower()}-obstacles.json")
+    if p.exists():
+        return load_obstacles(p)
+    L = track.length_m
+    return tuple(Obstacle(300.0 + i * (L - 300.0) / count, 0.0, 1.0) for i in range(count))
+
+
+class _Bar:
+    """A one-line progress bar on stderr (only when it is a terminal, or when forced)."""
+
+    def __init__(self, label: str, enabled: bool | None = None):
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.t0 = time.perf_counter()
+        self.last = -1
+
+    def __call__(self, fraction: float) -> None:
+        pct = int(100 * fraction)
+        if not self.enabled or pct == self.last:
+            return
+        self.last = pct
+        filled = pct * 30 // 100
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {pct:3d}% {time.perf_counter() - self.t0:6.1f} s")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _check_planner(planner: str) -> str:
+    from nearlimits.core import ParameterError
+
+    if planner not in PLANNERS:
+        raise ParameterError("planner", f"must be one of {', '.join(PLANNERS)}, got {planner!r}")
+    return planner
+
+
+def _check_laps(laps: int) -> int:
+    from nearlimits.core import ParameterError
+
+    if not 1 <= laps <= 50:
+        raise ParameterError("laps", f"must be an integer in [1, 50], got {laps}")
+    return laps
+
+
+def run_compare(track, out_dir: Path, laps: int = 1, segment_m: float | None = None, obstacles=None,
+                vehicle=None, approximation=None, progress_enabled: bool | None = None, **drive_options) -> dict:
+    """Both planners, without and with obstacles: Table I (table1.md, table1.json), Figs. 8 and 9."""
+    from nearlimits.core.closed_loop import drive
+    from nearlimits.server.io import write_json
+    from nearlimits.web.drive_figures import compute_time_figure, speed_figure, table1_markdown
+
+    if obstacles is None:
+        obstacles = default_obstacles(track)
+    rows = []
+    for with_obstacles in (False, True):
+        for planner in PLANNERS:
+            bar = _Bar(f"{planner:9s} {'obstacles' if with_obstacles else 'clear    '}", progress_enabled)
+            res = drive(track, planner, vehicle=vehicle, laps=laps, obstacles=obstacles if with_obstacles else (),
+                        approximation=approximation, progress=bar, distance_m=segment_m, **drive_options)
+            bar.close()
+            rows.append({"planner": planner, "obstacles": with_obstacles, "metrics": res.metrics})
+            tag = f"{planner}{'-obstacles' if with_obstacles else ''}"
+            write_json(out_dir / f"replay-{tag}.json", res.replay)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md = ["# Table I (measured)", "",
+          f"Track {track.name}, {'%d lap(s)' % laps if segment_m is None else '%.0f m segment' % segment_m}, "
+          f"replanning at {rows[0]['metrics']['replan_hz']:g} Hz (deadline {rows[0]['metrics']['deadline_ms']:g} ms), "
+          f"horizon 3 s, step 0.2 s. Lateral error: plant CoM to the executed plan's path.", "",
+          table1_markdown(rows)]
+    (out_dir / "table1.md").write_text("\n".join(md), encoding="utf-8")
+    summary = [{"planner": r["planner"], "obstacles": r["obstacles"],
+                "metrics": {k: v for k, v in r["metrics"].items() if k not in ("speed_profile", "compute_time")}}
+               for r in rows]
+    write_json(out_dir / "table1.json", {"track": track.name, "laps": laps, "segment_m": segment_m, "rows": summary,
+                                         "paper": {"2di": {"avg_compute_ms": 59.8, "rms_lateral_error_m": 0.25, "max_lateral_error_m": 0.70},
+                                                   "kinematic": {"avg_compute_ms": 57.8, "rms_lateral_error_m": 0.16, "max_lateral_error_m": 0.95}}})
+    clear = {r["planner"]: r["metrics"] for r in rows if not r["obstacles"]}
+    obst = {r["planner"]: r["metrics"] for r in rows if r["obstacles"]}
+    speed_figure(clear, out_dir / "fig8_speed.png", title=f"Fig. 8: achieved speed on {track.name}, both planners (no obstacles)")
+    compute_time_figure(obst, out_dir / "fig9_compute_time.png", deadline_ms=rows[0]["metrics"]["deadline_ms"],
+                        title=f"Fig. 9: compute time per replan with {len(obstacles)} obstacles, {track.name}")
+    return {"rows": summary, "dir": str(out_dir)}
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def drive(
+        planner: str = typer.Option(..., help="Planner: 2di (the paper's constrained double integrator) or kinematic."),
+        out: Path = typer.Option(..., help="Metrics JSON file to write."),
+        track: Optional[Path] = typer.Option(None, help="TUM racetrack CSV (default: the shipped Spielberg)."),
+        laps: int = typer.Option(1, help="Laps to drive (1 to 50)."),
+        obstacles: Optional[Path] = typer.Option(None, help="Obstacles JSON: {\"obstacles\": [{s_m, n_m, radius_m}]}."),
+        approximation: Optional[Path] = typer.Option(None, help="Convex approximation JSON (default: the paper's constants)."),
+        replay: Optional[Path] = typer.Option(None, help="Replay log JSON (default: next to --out, <out>.replay.json)."),
+        vehicle: Optional[str] = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        segment_m: Optional[float] = typer.Option(None, help="Drive this distance (m) instead of whole laps."),
+        replan_hz: float = typer.Option(10.0, help="Replanning rate, Hz (its period is the deadline)."),
+        quiet: bool = typer.Option(False, help="No progress bar."),
+    ) -> None:
+        """Drive the 9-DoF car round a circuit with an MPC planner; write metrics and a replay log."""
+        from nearlimits.core.closed_loop import drive as run_drive
+        from nearlimits.server.io import load_approximation, load_vehicle, write_json
+
+        _check_planner(planner)
+        _check_laps(laps)
+        car = load_vehicle(vehicle)
+        trk = load_track_file(track)
+        obs = load_obstacles(obstacles) if obstacles is not None else ()
+        approx = load_approximation(approximation) if approximation is not None else None
+        replay_path = replay if replay is not None else out.with_name(out.stem + ".replay.json")
+        bar = _Bar(f"{planner} on {trk.name}", None if not quiet else False)
+        try:
+            res = run_drive(trk, planner, vehicle=car, laps=laps, obstacles=obs, approximation=approx,
+                            replan_hz=replan_hz, progress=bar, distance_m=segment_m)
+        finally:
+            bar.close()
+        write_json(replay_path, res.replay)
+        metrics = dict(res.metrics, replay_path=str(replay_path))
+        write_json(out, metrics)
+        m = metrics
+        lap = f"lap {m['lap_time_s']:.2f} s" if m["lap_time_s"] is not None else f"{m['distance_m']:.0f} m in {m['sim_time_s']:.1f} s"
+        typer.echo(f"wrote {out} ({m['end_reason']}): {lap}, violations {m['track_violations']}, collisions {m['collisions']}, "
+                   f"solve median {m['solve_time_ms']['median']:.1f} ms / max {m['solve_time_ms']['max']:.1f} ms, "
+                   f"missed deadlines {m['missed_deadlines']}, RMS lateral error {m['rms_lateral_error_m']:.3f} m, "
+                   f"max a_y {m['max_lateral_accel_g']:.2f} g; replay {replay_path}")
+
+    @app.command()
+    def compare(
+        out: Path = typer.Option(..., help="Output folder (table1.md, table1.json, fig8_speed.png, fig9_compute_time.png)."),
+        track: Optional[Path] = typer.Option(None, help="TUM racetrack CSV (default: the shipped Spielberg)."),
+        laps: int = typer.Option(1, help="Laps per run (1 to 50)."),
+        segment_m: Optional[float] = typer.Option(None, help="Drive this distance (m) per run instead of whole laps."),
+        obstacles: Optional[Path] = typer.Option(None, help="Obstacles JSON (default: the shipped file for the track, or 3 on the centreline)."),
+        approximation: Optional[Path] = typer.Option(None, help="Convex approximation JSON for the 2DI planner."),
+        quiet: bool = typer.Option(False, help="No progress bars."),
+    ) -> None:
+        """Both planners with and without obstacles: the paper's Table I and Figs. 8-9."""
+        from nearlimits.core import ParameterError
+        from nearlimits.server.io import load_approximation
+
+        _check_laps(laps)
+        if segment_m is not None and not (math.isfinite(segment_m) and segment_m >= 50.0):
+            raise ParameterError("segment-m", f"must be at least 50 m, got {segment_m}")
+        trk = load_track_file(track)
+        obs = load_obstacles(obstacles) if obstacles is not None else None
+        approx = load_approximation(approximation) if approximation is not None else None
+        result = run_compare(trk, out, laps=laps, segment_m=segment_m, obstacles=obs, approximation=approx,
+                             progress_enabled=False if quiet else None)
+        for r in result["rows"]:
+            m = r["metrics"]
+            typer.echo(f"{r['planner']:9s} obstacles={'yes' if r['obstacles'] else 'no ':3s} {m['end_reason']}: "
+                       f"time {m['sim_time_s']:.2f} s, solve mean {m['solve_time_ms']['mean']:.1f} ms, missed {m['missed_deadlines']}, "
+                       f"RMS/max lat. err {m['rms_lateral_error_m']:.3f}/{m['max_lateral_error_m']:.3f} m, "
+                       f"max a_y {m['max_lateral_accel_g']:.2f} g, violations {m['track_violations']}, collisions {m['collisions']}")
+        typer.echo(f"wrote {out}/table1.md, table1.json, fig8_speed.png, fig9_compute_time.png")
