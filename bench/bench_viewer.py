@@ -6,7 +6,7 @@ request to the scene update being queued for the websocket) with the real sample
 warm-up at the same speed so JIT compilation is excluded. Moves mu through a few values (each a
 new condition, nothing cached) and prints the coarse and full times for each.
 
-    .venv/bin/python bench/web_latency.py [--samples 20000] [--moves 3]
+    .venv/bin/python bench/bench_viewer.py [--samples 20000] [--moves 3]
 """
 
 from __future__ import annotations
