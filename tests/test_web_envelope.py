@@ -241,3 +241,19 @@ def test_two_panels_keep_their_own_state(viser_server):
         b.close()
         a.join()
         b.join()
+
+
+def test_colour_change_right_after_a_slider_move_still_samples(viser_server):
+    cache = EnvelopeCache(fake_sampler, vehicles=lambda name: None)
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_e")
+    try:
+        assert _wait(lambda: "full" in panel.last_timings)
+        panel.vx.value = 30.0
+        panel.request()
+        panel.color.value = "density"
+        panel.request(recolour_only=True)  # within the debounce window
+        assert _wait(lambda: panel._current.query.vx_mps == 30.0 and panel._current.query.n_samples == 20_000)
+        assert "density" in panel.legend.content
+    finally:
+        panel.close()
+        panel.join()

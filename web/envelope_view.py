@@ -437,7 +437,7 @@ class EnvelopePanel:
         self.color.on_update(lambda _e: self.request(recolour_only=True))
         self.show_hull.on_update(lambda _e: self._toggle())
         self.show_approx.on_update(lambda _e: self._toggle())
-        self._recolour_only = False
+        self._needs_sampling = True
         self._current: EnvelopeResult | None = None
         self._plot_job = None
         self.plot_updates = 0
@@ -456,7 +456,10 @@ class EnvelopePanel:
         with self._cond:
             self._generation += 1
             self._last_event = time.monotonic()
-            self._recolour_only = recolour_only and self._current is not None
+            # A colour change alone only recolours; any other change since the last answer
+            # (even one followed by a colour change within the debounce) samples anew.
+            if not recolour_only:
+                self._needs_sampling = True
             self._cond.notify_all()
 
     def close(self) -> None:
@@ -505,7 +508,9 @@ class EnvelopePanel:
                 self.status.content = f"**Error:** {exc}"
 
     def _serve(self, generation: int) -> None:
-        if self._recolour_only and self._current is not None:
+        with self._cond:
+            needs_sampling, self._needs_sampling = self._needs_sampling, False
+        if not needs_sampling and self._current is not None:
             self._show(self._current, "recoloured", time.perf_counter())
             return
         n_full = int(self.n.value)
@@ -533,7 +538,9 @@ class EnvelopePanel:
                 self._show(merged, stage, t_start)
             return True
 
-        chunked_result(self.cache, full_query, self.coarse_samples, on_chunk, progress=lambda stage: self._progress(stage, generation))
+        if chunked_result(self.cache, full_query, self.coarse_samples, on_chunk, progress=lambda stage: self._progress(stage, generation)) is None:
+            with self._cond:
+                self._needs_sampling = True  # interrupted: whatever comes next must finish the job
 
     def _progress(self, stage: str, generation: int) -> Callable[[float], None]:
         def report(fraction: float) -> None:
