@@ -120,9 +120,9 @@ def fit_accelerations(t_s: np.ndarray, traj: np.ndarray) -> np.ndarray:
 
 def _check_number(field: str, value, lo: float, hi: float, unit: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
-        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}] {unit}, got {value!r}")
+        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}, got {value!r}")
     if not lo <= value <= hi:
-        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}] {unit}, got {value:g}")
+        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}, got {value:g}")
     return float(value)
 
 
