@@ -416,7 +416,8 @@ def drive(
             obs_xy.append((float(ox), float(oy), ob.radius_m))
         collisions = _collisions(vehicle, C[:, IX], C[:, IY], C[:, IPSI], obs_xy)
 
-    distance = float(chk_s[-1]) if chk_s else 0.0
+    # at the finish time the CoM has covered exactly the goal distance
+    distance = float(goal_m) if finish_t is not None else (float(chk_s[-1]) if chk_s else 0.0)
     sim_time = float(finish_t if finish_t is not None else t_now)
     completed = finish_t is not None
     speed = np.hypot(S[:, IVX], S[:, IVY]) if len(S) else np.zeros(0)

@@ -1,0 +1,247 @@
+"""Closed loop: the tracking controller on the 9-DoF plant, the metrics, and MPC runs on the default circuit.
+
+Cost on 2 shared cores: about 60-90 s (JIT compile of the period integrator ~5 s once, two
+400 m MPC segments ~15-25 s each, the rest fast with a scripted planner).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from nearlimits.core import berline, initial_state
+from nearlimits.core._tracking import TrackingGains, braking_capability, reference_from_samples, run_period, understeer_gradient
+from nearlimits.core.closed_loop import drive
+from nearlimits.core.planners import Obstacle, Plan, PlannerState
+from nearlimits.core.track import Track, parse_tum_csv
+from nearlimits.server.io import data_path
+
+VEH = berline()
+
+
+def _circle_run(radius_m: float, speed_mps: float, seconds: float):
+    """Follow a circle of the given radius at constant speed; the reference is rebuilt every 0.1 s
+    from the car's angle (as a replanning planner would). Starts on the circle with the steady
+    yaw rate. Returns (lateral errors, lateral accelerations) every 1 ms."""
+    gains = TrackingGains()
+    k_us = understeer_gradient(VEH)
+    state = np.array(initial_state(VEH, speed_mps, 0.0, jnp.float64))
+    state[5] = speed_mps / radius_m
+    integ = jnp.asarray(0.0, jnp.float64)
+    errs, ays = [], []
+    t = np.arange(301) * 0.01
+    for _ in range(int(round(seconds / 0.1))):
+        phi0 = math.atan2(state[0], radius_m - state[1])
+        phi = phi0 + speed_mps * t / radius_m
+        ref = reference_from_samples(radius_m * np.sin(phi), radius_m * (1 - np.cos(phi)), np.full(301, speed_mps),
+                                     np.zeros(301), 0.01).stacked()
+        s, integ, _, _, logs = run_period(VEH, gains, k_us, jnp.asarray(state), integ, ref, 1.0, 100, 1e-3, 0.01,
+                                          round(braking_capability(VEH), 3))
+        state = np.asarray(s)
+        logs = np.asarray(logs)
+        errs.append(logs[:, 0])
+        ays.append(logs[:, 3])
+    return np.concatenate(errs), np.concatenate(ays)
+
+
+@pytest.fixture(scope="module")
+def circle_run():
+    # R = 100 m at 24.5 m/s: v^2/R = 6.0 m/s^2 = 0.61 g, well inside the ~0.88 g the plant holds.
+    return _circle_run(100.0, 24.5, 8.0)
+
+
+def test_circle_lateral_error_is_small(circle_run):
+    # Bound: 0.2 m is a fifth of the 0.91 m the planner keeps between the CoM and a track edge and
+    # below the paper's 0.25 m RMS; a controller without the understeer feedforward or the
+    # integral sits ~0.3 m outside this circle (the linear K_us underestimates the tire at 0.6 g).
+    e, _ = circle_run
+    settled = e[-5000:]
+    assert np.max(np.abs(settled)) < 0.2
+    assert np.sqrt(np.mean(settled**2)) < 0.1
+
+
+def test_plant_reaches_the_planned_lateral_acceleration(circle_run):
+    _, ay = circle_run
+    target = 24.5**2 / 100.0
+    # the CoM's physical body-frame acceleration averaged over the last 3 s: within 3 %
+    assert abs(np.mean(ay[-3000:]) - target) < 0.03 * target
+    # and it is a left turn: every sample positive
+    assert np.min(ay[-3000:]) > 0.5 * target
+
+
+def test_braking_capability_is_the_front_brake_limit():
+    # front brakes: 2 x 1500 N m / 0.313 m = 9.58 kN; the rear adds its unloaded tires' grip.
+    a = braking_capability(VEH) / 0.95
+    front_only = 2 * 1500 / VEH.wheel_radius_m / VEH.mass_kg
+    assert front_only < a < 9.81
+    assert 7.0 < a < 8.0
+
+
+# ---- scripted planners on a circular track --------------------------------------------------
+
+def _ring(radius=80.0, width=6.0) -> Track:
+    phi = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    return Track.from_arrays(radius * np.cos(phi), radius * np.sin(phi), np.full(400, width), np.full(400, width), name="ring")
+
+
+class CentrelinePlanner:
+    """A constant-speed plan along a fixed lateral offset (a stand-in for an MPC)."""
+
+    name = "centreline"
+
+    def __init__(self, track, speed=15.0, offset=0.0, fail_every=0, raise_every=0):
+        self.track, self.speed, self.offset = track, speed, offset
+        self.fail_every, self.raise_every = fail_every, raise_every
+        self.calls = self.failures = self.raises = 0
+
+    def reset(self):
+        pass
+
+    def plan(self, state: PlannerState, obstacles=()):
+        self.calls += 1
+        if self.raise_every and self.calls % self.raise_every == 0:
+            self.raises += 1
+            raise RuntimeError("scripted planner error")
+        ok = not (self.fail_every and self.calls % self.fail_every == 0)
+        self.failures += int(not ok)
+        t = np.arange(16) * 0.2
+        s = state.s_m + self.speed * t
+        n = state.n_m + (self.offset - state.n_m) * np.minimum(t / 1.0, 1.0)
+        z = np.zeros(16)
+        return Plan(t_s=t, s_m=s, n_m=n, xi_rad=z, vx_mps=np.full(16, self.speed), vy_mps=z,
+                    yaw_rate_radps=z, ax_mps2=z[:15], ay_mps2=z[:15], apsi_radps2=z[:15],
+                    solve_time_s=0.0, success=ok)
+
+
+@pytest.fixture(scope="module")
+def ring():
+    return _ring()
+
+
+@pytest.fixture(scope="module")
+def ring_lap(ring):
+    planner = CentrelinePlanner(ring, speed=15.0, fail_every=4, raise_every=7)
+    res = drive(ring, planner, laps=1, start_speed_mps=15.0)
+    return planner, res
+
+
+def test_ring_lap_time_and_consistency(ring, ring_lap):
+    _, res = ring_lap
+    m = res.metrics
+    assert m["completed"] and m["end_reason"] == "completed"
+    # a lap at the plan's 15 m/s: the centreline is 2 pi 80 m (within 1 %)
+    assert m["lap_time_s"] == pytest.approx(ring.length_m / 15.0, rel=0.01)
+    assert m["lap_time_s"] == pytest.approx(m["distance_m"] / m["average_speed_mps"], rel=1e-9)
+    assert m["average_speed_mps"] == pytest.approx(m["distance_m"] / m["sim_time_s"], rel=1e-9)
+    # steady turn at 15 m/s on R = 80 m: a_y = 2.8 m/s^2
+    assert m["max_lateral_accel_mps2"] >= m["p99_lateral_accel_mps2"] >= 0.9 * 15.0**2 / 80.0
+    assert m["rms_lateral_error_m"] <= m["max_lateral_error_m"] < 0.3
+    assert m["track_violations"] == 0 and m["collisions"] == 0
+    sp = m["speed_profile"]
+    assert len(sp["s_m"]) == len(sp["v_mps"]) == len(res.replay["t_s"])
+    # 1 g curve speed of the ring: sqrt(9.81 * 80)
+    assert np.median(sp["v_1g_mps"]) == pytest.approx(math.sqrt(9.81 * 80.0), rel=0.02)
+
+
+def test_solver_failures_and_errors_are_counted_not_fatal(ring_lap):
+    planner, res = ring_lap
+    m = res.metrics
+    assert m["completed"]
+    assert m["planner_errors"] == planner.raises > 0
+    # a raised error is a failure too (no new plan); a success=False plan is a failure
+    assert m["solver_failures"] == planner.failures + planner.raises
+    assert m["replans"] == planner.calls
+    assert "scripted planner error" in m["first_planner_error"]
+
+
+def test_replay_log_has_each_plan_and_state(ring_lap):
+    _, res = ring_lap
+    r = res.replay
+    n = len(r["t_s"])
+    for key in ("X", "Y", "psi", "vx", "vy", "yaw_rate", "roll", "steer_rad", "torque_front_nm", "torque_rear_nm"):
+        assert len(r[key]) == n and np.all(np.isfinite(r[key]))
+    assert np.allclose(np.diff(r["t_s"]), 0.05)
+    assert len(r["plans"]) >= res.metrics["replans"] - res.metrics["planner_errors"]
+    assert {"t0_s", "X", "Y", "vx"} <= set(r["plans"][0])
+
+
+def test_a_plan_beyond_the_edge_is_counted_as_a_violation(ring):
+    # a plan 7 m left of the centreline (edge at 6 m): the footprint leaves the track
+    planner = CentrelinePlanner(ring, speed=12.0, offset=7.0)
+    m = drive(ring, planner, distance_m=150.0, start_speed_mps=12.0).metrics
+    assert m["track_violations"] >= 1
+    assert m["max_track_violation_m"] > 0.5
+
+
+def test_an_obstacle_on_the_path_of_a_blind_planner_is_a_collision(ring):
+    planner = CentrelinePlanner(ring, speed=12.0)
+    m = drive(ring, planner, distance_m=100.0, start_speed_mps=12.0, obstacles=(Obstacle(60.0, 0.0, 1.0),)).metrics
+    assert m["collisions"] == 1
+
+
+def test_cancel_stops_promptly(ring):
+    calls = {"n": 0}
+
+    def cancel():
+        calls["n"] += 1
+        return calls["n"] > 5
+
+    res = drive(ring, CentrelinePlanner(ring), laps=1, cancel=cancel, start_speed_mps=15.0)
+    assert res.metrics["cancelled"] and not res.metrics["completed"]
+    assert res.metrics["sim_time_s"] == pytest.approx(0.5)
+    assert res.metrics["replans"] == 5
+
+
+def test_bad_arguments_are_named(ring):
+    from nearlimits.core import ParameterError
+
+    for kwargs, field in [({"laps": 0}, "laps"), ({"replan_hz": 3.0}, "replan_hz"), ({"planner": "foo"}, "planner"),
+                          ({"obstacles": (Obstacle(1.0, 0.0, -1.0),)}, "obstacles[0]")]:
+        with pytest.raises(ParameterError) as info:
+            drive(ring, **({"planner": CentrelinePlanner(ring)} | kwargs))
+        assert info.value.field == field
+
+
+# ---- the 2DI MPC on the default circuit ----------------------------------------------------
+
+@pytest.fixture(scope="module")
+def spielberg():
+    return parse_tum_csv(data_path("tracks", "Spielberg.csv").read_text(), "Spielberg")
+
+
+SEGMENT = dict(start_s_m=500.0, start_speed_mps=15.0, distance_m=400.0, wait_for_planner=True)
+
+
+@pytest.fixture(scope="module")
+def mpc_segment(spielberg):
+    return drive(spielberg, "2di", **SEGMENT)
+
+
+def test_2di_segment_stays_on_track(mpc_segment):
+    m = mpc_segment.metrics
+    assert m["completed"]
+    assert m["track_violations"] == 0
+    assert m["solver_failures"] <= 0.05 * m["replans"]
+    assert m["max_lateral_error_m"] < 0.3
+    # the MPC picks its own speed: it accelerates well past the 15 m/s start on this stretch
+    assert m["max_speed_mps"] > 25.0
+
+
+def test_obstacle_on_the_racing_line_is_avoided(spielberg, mpc_segment):
+    # put a 1 m disc where the obstacle-free run passed 200 m into the segment
+    r = mpc_segment.replay
+    s, n = spielberg.to_frenet(np.asarray(r["X"]), np.asarray(r["Y"]))
+    i = int(np.argmin(np.abs(s - 700.0)))
+    ob = Obstacle(float(s[i]), float(n[i]), 1.0)
+    res = drive(spielberg, "2di", obstacles=(ob,), **SEGMENT)
+    m = res.metrics
+    assert m["completed"]
+    assert m["collisions"] == 0
+    assert m["track_violations"] == 0
+    ox, oy = spielberg.from_frenet(ob.s_m, ob.n_m)
+    gap = np.hypot(np.asarray(res.replay["X"]) - ox, np.asarray(res.replay["Y"]) - oy).min()
+    assert gap > ob.radius_m + VEH.half_track_m
