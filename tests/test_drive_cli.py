@@ -1,0 +1,80 @@
+"""``nearlimits drive`` and ``nearlimits compare`` from the command line.
+
+Cost on 2 shared cores: about 40-70 s (each run is a fresh process: imports, JIT compile, NLP build).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from nearlimits.server.io import data_path
+
+EXE = [sys.executable, "-m", "nearlimits.server.cli"]
+
+
+def _run(*args, timeout=300):
+    return subprocess.run([*EXE, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["drive", "--planner", "foo", "--out", "x.json"], "planner"),
+        (["drive", "--planner", "2di", "--laps", "0", "--out", "x.json"], "laps"),
+        (["drive", "--planner", "2di", "--track", "/nonexistent.csv", "--out", "x.json"], "does not exist"),
+        (["drive", "--out", "x.json"], "planner"),
+        (["compare", "--out", "d", "--segment-m", "5"], "segment"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(tmp_path, args, needle):
+    p = subprocess.run([*EXE, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0]
+    assert "Traceback" not in p.stderr
+
+
+def test_malformed_obstacles_file_exits_2(tmp_path):
+    bad = tmp_path / "obs.json"
+    bad.write_text(json.dumps({"obstacles": [{"s_m": 10.0, "n_m": 0.0, "radius_m": -1.0}]}))
+    p = _run("drive", "--planner", "2di", "--obstacles", bad, "--out", tmp_path / "m.json")
+    assert p.returncode == 2
+    assert "radius_m" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_shipped_obstacle_file_loads():
+    from nearlimits.server.commands.drive import load_obstacles
+
+    obs = load_obstacles(data_path("obstacles", "spielberg-obstacles.json"))
+    assert len(obs) >= 3 and all(o.radius_m > 0 for o in obs)
+
+
+def test_drive_writes_metrics_and_replay(tmp_path):
+    out = tmp_path / "m.json"
+    p = _run("drive", "--planner", "2di", "--segment-m", 150, "--out", out, "--quiet")
+    assert p.returncode == 0, p.stderr
+    m = json.loads(out.read_text())
+    for key in ("lap_time_s", "completed", "track_violations", "collisions", "solver_failures", "missed_deadlines",
+                "rms_lateral_error_m", "max_lateral_error_m", "max_lateral_accel_mps2", "replay_path"):
+        assert key in m
+    assert set(m["solve_time_ms"]) >= {"median", "p95", "max"}
+    assert m["completed"] and m["distance_m"] == pytest.approx(150.0)
+    replay = json.loads(Path(m["replay_path"]).read_text())
+    assert len(replay["t_s"]) == len(replay["X"]) > 0 and replay["plans"]
+
+
+def test_compare_writes_table_and_figures(tmp_path):
+    p = _run("compare", "--segment-m", 80, "--out", tmp_path, "--quiet", timeout=600)
+    assert p.returncode == 0, p.stderr
+    table = json.loads((tmp_path / "table1.json").read_text())
+    rows = {(r["planner"], r["obstacles"]) for r in table["rows"]}
+    assert rows == {("2di", False), ("kinematic", False), ("2di", True), ("kinematic", True)}
+    assert "| proposed" in (tmp_path / "table1.md").read_text()
+    for png in ("fig8_speed.png", "fig9_compute_time.png"):
+        data = (tmp_path / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(data) < 300_000
