@@ -37,6 +37,7 @@ import functools
 import math
 
 import jax
+import jax.custom_batching
 import jax.numpy as jnp
 import numpy as np
 
@@ -279,8 +280,48 @@ def step(vehicle: VehicleParams, state, control, mu, dt: float = 1e-3, substeps:
     (the kernel then runs field-major). The control and mu are cast to the state's dtype.
     """
     control = jnp.asarray(control, state.dtype)
-    new = _step_t(vehicle, _fields_first(state), _fields_first(control), jnp.asarray(mu, state.dtype), dt, substeps)
-    return _fields_last(new)
+    mu = jnp.asarray(mu, state.dtype)
+    if state.ndim == 1 and control.ndim == 1 and mu.ndim == 0:
+        # One state: route through the vmap-aware wrapper so that jax.vmap(step) runs batched.
+        return _single_step(vehicle, dt, substeps)(state, control, mu)
+    return _fields_last(_step_t(vehicle, _fields_first(state), _fields_first(control), mu, dt, substeps))
+
+
+@functools.lru_cache(maxsize=256)
+def _single_step(vehicle: VehicleParams, dt: float, substeps: int | None):
+    """step() of one state, whose vmap runs the field-major batched kernel.
+
+    ``jax.vmap`` of the single-state code would batch every scalar op along a (B, 14) batch-major
+    array; the custom_vmap rule instead calls the batched kernel once on the whole batch (2-3x
+    faster on CPU). custom_vmap has no reverse-mode rule of its own, so a custom_jvp on top
+    differentiates the plain single-state code: grad, jacfwd and jacrev work as before.
+    """
+
+    def plain(state, control, mu):
+        return _step_t(vehicle, state, control, mu, dt, substeps)
+
+    @jax.custom_batching.custom_vmap
+    def batched_aware(state, control, mu):
+        return plain(state, control, mu)
+
+    @batched_aware.def_vmap
+    def _rule(axis_size, in_batched, state, control, mu):
+        state_b, control_b, mu_b = in_batched
+        if not state_b:
+            state = jnp.broadcast_to(state, (axis_size,) + state.shape)
+        # Unbatched control (3,) and mu () broadcast inside the kernel.
+        new = _step_t(vehicle, _fields_first(state), _fields_first(control), mu, dt, substeps)
+        return _fields_last(new), True
+
+    @jax.custom_jvp
+    def f(state, control, mu):
+        return batched_aware(state, control, mu)
+
+    @f.defjvp
+    def _jvp(primals, tangents):
+        return jax.jvp(plain, primals, tangents)
+
+    return f
 
 
 def initial_state(vehicle: VehicleParams, vx_mps: float, vy_mps: float = 0.0, dtype=jnp.float32):
@@ -329,8 +370,10 @@ def rollout(vehicle: VehicleParams, state0, control, mu, n_steps: int, dt: float
     s0 = _fields_first(state0)
     u = _fields_first(control)
 
+    single = _single_step(vehicle, dt, substeps) if (s0.ndim == 1 and u.ndim == 1 and mu.ndim == 0) else None
+
     def body(s, _):
-        s_next = _step_t(vehicle, s, u, mu, dt, substeps)
+        s_next = single(s, u, mu) if single is not None else _step_t(vehicle, s, u, mu, dt, substeps)
         return s_next, s_next
 
     _, traj = jax.lax.scan(body, s0, None, length=n_steps)
