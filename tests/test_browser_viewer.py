@@ -77,6 +77,11 @@ def served():
         from nearlimits.server.io import load_track
 
         handle = attach_viewer(app, Settings(), track_loader=load_track)
+        # Compile the sampler on a neighbouring condition first, so the picture's status line
+        # shows the time of an uncached answer, not of JIT compilation.
+        from nearlimits.web.envelope_view import COARSE_SAMPLES, EnvelopeQuery, chunked_result
+
+        chunked_result(handle.app.cache, EnvelopeQuery("berline", 20.0, 0.0, 0.95, 2 * COARSE_SAMPLES), COARSE_SAMPLES)
         track = load_track(None)
         for planner, label in (("2di", "2DI"), ("kinematic", "kinematic")):
             result = drive(track, planner=planner, max_time_s=20.0, obstacles=(Obstacle(s_m=180.0, n_m=0.5, radius_m=1.0),))

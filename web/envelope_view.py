@@ -511,20 +511,20 @@ class EnvelopePanel:
         with self._cond:
             needs_sampling, self._needs_sampling = self._needs_sampling, False
         if not needs_sampling and self._current is not None:
-            self._show(self._current, "recoloured", time.perf_counter())
+            self._show(self._current, "recoloured", time.perf_counter(), cached=True)
             return
         n_full = int(self.n.value)
         t_start = time.perf_counter()
         full_query = self.query(n_full)
         done = self.cache.cached(full_query)
         if done is not None:
-            self._show(done, "full", t_start)
+            self._show(done, "full", t_start, cached=True)
             return
         # Nothing exact yet: the nearest condition already computed shows at once (labelled as
         # such) while this one is sampled.
         near = self.cache.nearest(full_query)
         if near is not None and near is not self._current:
-            self._show(near, "nearest computed condition (preview)", t_start)
+            self._show(near, "nearest computed condition (preview)", t_start, cached=True)
         # The full cloud is sampled in seeded chunks (see chunked_result): the first chunk is the
         # coarse answer, later chunks thicken the cloud on screen, nothing is sampled twice, and
         # a slider move is picked up after at most one chunk (~1 s on 2 CPU cores).
@@ -549,7 +549,7 @@ class EnvelopePanel:
 
         return report
 
-    def _show(self, result: EnvelopeResult, stage: str, t_start: float) -> None:
+    def _show(self, result: EnvelopeResult, stage: str, t_start: float, cached: bool = False) -> None:
         self.progress_note.content = ""
         accel = np.asarray(result.samples.accel, dtype=float)
         colors, legend = point_colors(result.samples, str(self.color.value))
@@ -562,8 +562,8 @@ class EnvelopePanel:
         q = result.query
         self.status.content = (
             f"**{stage}**: {n:,} samples at v_x = {q.vx_mps:g} m/s, v_y = {q.vy_mps:g} m/s, μ = {q.mu:g}, "
-            f"on screen {t_scene:.2f} s after the request (sampling {result.sample_time_s:.2f} s, "
-            f"hull {result.hull_time_s:.2f} s; 0 s = cached)"
+            f"on screen {t_scene:.2f} s after the request"
+            + (f" (from the cache; first sampled in {result.sample_time_s:.2f} s)" if cached else f" (sampling {result.sample_time_s:.2f} s, hull {result.hull_time_s:.2f} s)")
         )
         approx_note = "" if mesh is not None else " The approximation is empty at this speed."
         self.legend.content = f"Colour: {legend}. Orange: {self.approximation.source} at this v_x.{approx_note}"
