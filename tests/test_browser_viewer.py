@@ -125,6 +125,11 @@ def page(served):
             profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS, viewport={"width": 1280, "height": 800}
         )
         pg = context.pages[0] if context.pages else context.new_page()
+        # Each test may run alone (pytest -n 2 spreads them over workers): open the viewer here.
+        pg.goto(f"{served[0]}/viewer/")
+        # viser warns that WebGL runs in software (true here, irrelevant to the test): hide the
+        # toast so it neither counts as a change nor covers the screenshots.
+        pg.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
         yield pg
         context.close()
     shutil.rmtree(profile, ignore_errors=True)
@@ -159,10 +164,6 @@ def _wait(predicate, timeout_s, what):
 
 def test_viewer_page_is_served_with_viser_subprotocol_relay(served, page):
     base, handle = served
-    page.goto(f"{base}/viewer/")
-    # viser warns that WebGL runs in software (true here, irrelevant to the test): hide the toast
-    # so it neither counts as a change nor covers the screenshots.
-    page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
     session = _session(handle)
     env = session["envelope"]
     _wait(lambda: "full" in env.last_timings and env.plot_updates >= 1, WAIT_S, "the full cloud and its plots")
