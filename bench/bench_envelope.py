@@ -66,12 +66,26 @@ def commonroad_mb_rate(n: int) -> float | None:
     return n / (time.perf_counter() - t)
 
 
+def numpy_reference_rate(n: int) -> float:
+    """Rollouts per second of the same 9-DoF model run by numpy (bench/_numpy_reference.py)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _numpy_reference
+    from nearlimits.core import berline
+    from nearlimits.core.envelope import draw_controls
+
+    controls = draw_controls(berline(), n, 0)
+    t = time.perf_counter()
+    _numpy_reference.rollout_accelerations(berline(), 20.0, controls)
+    return n / (time.perf_counter() - t)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=100_000)
     ap.add_argument("--interactive", type=int, default=20_000)
     ap.add_argument("--big", type=int, default=1_000_000, help="largest size for the memory check (0 to skip)")
     ap.add_argument("--baseline-n", type=int, default=20)
+    ap.add_argument("--numpy-n", type=int, default=256, help="batch for the numpy reference of the same model")
     args = ap.parse_args()
 
     from nearlimits.core import berline
@@ -90,11 +104,12 @@ def main() -> None:
         out = subprocess.run([sys.executable, "-c", _CHILD, str(n)], capture_output=True, text=True, check=True)
         memory.append(json.loads(out.stdout.strip().splitlines()[-1]))
     mb = commonroad_mb_rate(args.baseline_n)
+    numpy_rate = numpy_reference_rate(args.numpy_n)
 
     stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"### {stamp}, {platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average {load:.1f} at the end")
-    print(f"`.venv/bin/python bench/bench_envelope.py --n {args.n} --interactive {args.interactive} --big {args.big} --baseline-n {args.baseline_n}`")
+    print(f"`.venv/bin/python bench/bench_envelope.py --n {args.n} --interactive {args.interactive} --big {args.big} --baseline-n {args.baseline_n} --numpy-n {args.numpy_n}`")
     print("(20 m/s, mu 1, v_y0 0, T = 0.1 s, dt = 1 ms, berline)\n")
     print("| measure | value |\n| --- | --- |")
     for dtype, r in rows.items():
@@ -103,6 +118,9 @@ def main() -> None:
     print(f"| {args.interactive} samples float32, warm (interactive path) | {inter:.2f} s |")
     for m in memory:
         print(f"| peak RSS, {m['n']} samples in a fresh process | {m['rss_mb']:.0f} MB ({m['s']:.1f} s incl. compile) |")
+    ours = rows["float32"]["rate"]
+    print(f"| numpy reference of the same model (batch of {args.numpy_n}) | {numpy_rate:.1f} rollouts/s |")
+    print(f"| ratio, ours float32 / numpy reference | {ours / numpy_rate:.0f}x |")
     if mb is not None:
         ours = rows["float32"]["rate"]
         print(f"| CommonRoad MB + Python RK4 ({args.baseline_n} rollouts) | {mb:.1f} rollouts/s; 10^5 would take {1e5 / mb / 60:.0f} min |")
