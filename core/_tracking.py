@@ -62,8 +62,9 @@ class TrackingGains:
     integral_rate_1ps: float = 0.25
     """Integral action as a fraction of the lateral gain per second: the integral's steer grows by
     k_e * integral_rate * e per second (its corner frequency, 0.25 rad/s, sits far below omega_n)."""
-    integral_limit_rad: float = 0.03
-    """Clamp on the integral's steer contribution, rad (anti-windup)."""
+    integral_limit_mps2: float = 0.8
+    """Clamp on the integral's steer contribution, as the lateral acceleration it would command
+    (steer = (L + K_us v^2) a / v^2), m/s^2 (anti-windup, speed independent in its effect)."""
     speed_gain_1ps: float = 2.0
     """Speed-error feedback, (m/s^2) per (m/s): a 0.5 s time constant on speed errors."""
     preview_s: float = 0.15
@@ -211,8 +212,9 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     k_e = eff_len * gains.omega_n_radps**2 / (v * v)
     k_chi = 2.0 * gains.zeta * gains.omega_n_radps * eff_len / v
     # ``integral`` holds the integral's steer contribution, rad (clamped: anti-windup).
-    integral = jnp.clip(integral - gains.integral_rate_1ps * k_e * e * mu_dt, -gains.integral_limit_rad,
-                        gains.integral_limit_rad)
+    # The clamp is a lateral acceleration (a fixed steer angle would be a large a_y at speed).
+    i_lim = eff_len * gains.integral_limit_mps2 / (v * v)
+    integral = jnp.clip(integral - gains.integral_rate_1ps * k_e * e * mu_dt, -i_lim, i_lim)
     delta_ff = eff_len * kappa_ff
     delta = delta_ff - k_e * e - k_chi * e_chi + integral - gains.yaw_damping_s * (r - vx * kappa)
     delta = jnp.clip(delta, -vehicle.steer_max_rad, vehicle.steer_max_rad)
