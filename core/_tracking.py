@@ -14,8 +14,10 @@ Design (a vehicle-control engineer's textbook controller, every gain documented 
 - **Steering** = kinematic + understeer feedforward, ``delta_ff = (L + K_us v^2) kappa`` with the
   linear understeer gradient ``K_us = M/L (l_r/C_f - l_f/C_r)`` computed from the tire's cornering
   stiffness at the static loads, plus state feedback on the lateral error ``e`` (left positive) and
-  the course error ``e_chi = psi + atan(v_y/v_x) - psi_path`` (course, not yaw: a cornering car
-  carries side-slip, and the lateral error grows with the velocity direction, not with psi). The
+  the heading error ``e_psi = psi + beta_ss - psi_path``, where beta_ss is the side-slip the linear
+  car holds on that path (so a steady turn needs no heading correction), not the measured one: a
+  course-angle error is blind to a spin (the nose rotates while the velocity keeps its
+  direction), a heading error counter-steers it. The
   gains place the poles of the kinematic lateral-error dynamics ``e'' = v^2/(L + K_us v^2) delta``
   at natural frequency ``omega_n`` and damping ``zeta`` at every speed (gain scheduling), plus a
   small integral on ``e`` (clamped) to remove the offset of tire saturation in long corners.
@@ -59,9 +61,9 @@ class TrackingGains:
     at speed), above the 10 Hz replanning's correction rate (a new plan every 0.1 s)."""
     zeta: float = 0.9
     """Damping ratio of the lateral-error loop (little overshoot on a corner exit)."""
-    integral_rate_1ps: float = 0.25
+    integral_rate_1ps: float = 0.6
     """Integral action as a fraction of the lateral gain per second: the integral's steer grows by
-    k_e * integral_rate * e per second (its corner frequency, 0.25 rad/s, sits far below omega_n)."""
+    k_e * integral_rate * e per second (its corner frequency, 0.6 rad/s, sits well below omega_n = 1.6 rad/s)."""
     integral_limit_mps2: float = 0.8
     """Clamp on the integral's steer contribution, as the lateral acceleration it would command
     (steer = (L + K_us v^2) a / v^2), m/s^2 (anti-windup, speed independent in its effect)."""
@@ -71,6 +73,10 @@ class TrackingGains:
     """The curvature feedforward is read this far ahead along the reference (in the plan's time):
     steering -> slip angle -> lateral force takes about 0.1-0.2 s to build, and every new plan
     starts from the measured state assuming its lateral acceleration is available at once."""
+    measured_slip_weight: float = 0.0
+    """Share of the measured side-slip (rest: the linear model's beta_ss) in the heading error:
+    1 is the course angle (exact in a steady turn at the limit, blind to a spin), 0 the pure
+    model heading (counter-steers a spin, off by the model's side-slip error near the limit)."""
     yaw_damping_s: float = 0.1
     """Steer per yaw-rate excess over the path's v kappa, rad per rad/s (counter-steer, ESC-like)."""
     lateral_capability_mps2: float = 8.3
@@ -165,6 +171,13 @@ def braking_capability(vehicle: VehicleParams, mu: float = 1.0) -> float:
 
 
 @functools.lru_cache(maxsize=16)
+def side_slip_gradient(vehicle: VehicleParams) -> float:
+    """M l_f / (L C_r), s^2/m: the linear car's CoM side-slip falls by this times a_y (rad)."""
+    _, cr = axle_cornering_stiffness(vehicle)
+    return vehicle.mass_kg * vehicle.lf_m / (vehicle.wheelbase_m * cr)
+
+
+@functools.lru_cache(maxsize=16)
 def understeer_gradient(vehicle: VehicleParams) -> float:
     """Linear understeer gradient K_us = M/L (l_r/C_f - l_f/C_r), rad per (m/s^2)."""
     cf, cr = axle_cornering_stiffness(vehicle)
@@ -186,7 +199,7 @@ def _project(ref, x, y):
 
 
 def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state, ref, integral, mu_dt,
-                ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0):
+                ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0, k_beta: float = 0.0):
     """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
 
     ``mu_dt`` = controller period dt (s) for the integral; ``ref_dt_s`` the time spacing of the
@@ -202,8 +215,14 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     kp = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m_ref - 2)
     kappa_ff = ref[3, kp] + (pos - kp) * (ref[3, kp + 1] - ref[3, kp])
     e = -(x - xr) * jnp.sin(hr) + (y - yr) * jnp.cos(hr)
-    chi = psi + jnp.arctan2(vy, jnp.maximum(vx, 0.1))
-    e_chi = jnp.arctan2(jnp.sin(chi - hr), jnp.cos(chi - hr))
+    # Heading error against the path tangent, corrected by the side-slip a linear car holds on this
+    # path (beta_ss = l_r kappa - M l_f v^2 kappa / (L C_r)). Using the measured side-slip instead
+    # (the course angle) makes the loop blind to a spin: the nose rotates while the course stays.
+    beta_ss = vehicle.lr_m * kappa - k_beta * vx * vx * kappa
+    beta_meas = jnp.arctan2(vy, jnp.maximum(vx, 0.1))
+    w = gains.measured_slip_weight
+    beta_used = w * beta_meas + (1.0 - w) * beta_ss
+    e_chi = jnp.arctan2(jnp.sin(psi + beta_used - hr), jnp.cos(psi + beta_used - hr))
 
     # ---- steering: feedforward + pole placement on e'' = v^2/(L + K_us v^2) delta ----
     L = vehicle.wheelbase_m
@@ -308,6 +327,8 @@ LOG_FIELDS = ("lateral_error_m", "course_error_rad", "ax_mps2", "ay_mps2")
 @functools.partial(jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s", "brake_cap_mps2"))
 def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0, integral0, ref, mu,
                n_steps: int, dt_s: float = 1e-3, ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0):
+    with jax.ensure_compile_time_eval():  # a constant of the vehicle, not traced
+        k_beta = side_slip_gradient(vehicle)
     """Integrate the plant n_steps of dt_s (s) with the controller in the loop (both at dt_s).
 
     Returns (final state, final integral, states (n_steps, 14) after each step, controls
@@ -319,7 +340,7 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
 
     def body(carry, _):
         s, integ = carry
-        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2)
+        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta)
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]
         ay = d[IVY] + s[IYAW] * s[IVX]
