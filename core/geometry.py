@@ -64,7 +64,7 @@ def boundary_2d(points, kind: str = "convex", n_bins: int | None = None) -> np.n
     concavity at maximum braking. How it is computed: the points are normalised by the half-range
     of each axis (so both axes weigh alike even in mixed units), the centre is the middle of the
     bounding box, the plane around it is cut into ``n_bins`` equal angular sectors (default
-    clip(sqrt(n) / 2, 24, 180)), and in each sector the sample farthest from the centre is a
+    clip(sqrt(n) / 3, 24, 180): narrow sectors turn sparse stretches of boundary into spikes), and in each sector the sample farthest from the centre is a
     vertex; the vertices are joined in angle order. Empty sectors are skipped. It is exact for a
     cloud that is star-shaped about the centre (every boundary point visible from it), which holds
     for acceleration envelopes (they contain a neighbourhood of the coasting point); a pocket that
@@ -83,7 +83,7 @@ def boundary_2d(points, kind: str = "convex", n_bins: int | None = None) -> np.n
     half = np.where(hi > lo, 0.5 * (hi - lo), 1.0)
     q = (p - 0.5 * (lo + hi)) / half
     if n_bins is None:
-        n_bins = int(np.clip(np.sqrt(p.shape[0]) / 2.0, 24, 180))
+        n_bins = int(np.clip(np.sqrt(p.shape[0]) / 3.0, 24, 180))
     if not 3 <= n_bins <= 10_000:
         raise ParameterError("n_bins", f"must be in [3, 10000], got {n_bins}")
     angle = np.arctan2(q[:, 1], q[:, 0])

@@ -110,9 +110,11 @@ def run_figures(vehicle, out_dir: Path, n_samples: int, seed: int = 0, workers: 
     k = min(n_samples, 10_000)  # the paper's 10^4 points (a prefix of the same seeded draw)
     figures.save(figures.density_figure(by[(20.0, 0.0, 1.0)].accel[:k], by[(20.0, 0.0, 0.3)].accel[:k]),
                  out_dir / "fig5_density.png")
+    # Convex boundaries for the complete sets: a union over a few discrete v_y0 leaves gaps between
+    # its bands that the union over the continuous range does not have.
     groups = [(f"$v_{{x,0}}$ = {vx:g} m/s", np.concatenate([by[(vx, vy, 1.0)].accel for vy in fig6_vy[vx]])) for vx in fig6_vx]
     figures.save(figures.envelope_figure(groups, f"Fig. 6: complete sets (union over $|v_{{y,0}}| \\leq 0.2 v_{{x,0}}$), {n_label}",
-                                         ellipse=(fit.approximation.alpha_mps2, fit.approximation.beta_mps2)),
+                                         ellipse=(fit.approximation.alpha_mps2, fit.approximation.beta_mps2), kind="convex"),
                  out_dir / "fig6_complete.png")
     b = fit.ax_bounds
     figures.save(figures.ax_bounds_figure(b["v_mps"], b["ax_min_sampled"], b["ax_max_sampled"], fit.approximation,
