@@ -5,7 +5,13 @@ float64 is enabled in JAX so that either precision can be chosen per call; every
 the dtype of its inputs (float32 stays float32).
 """
 
-import jax as _jax
+# Before jax is imported: one XLA host device per core, so that batched rollouts can use every
+# core (core/_parallel.py; NEARLIMITS_HOST_DEVICES=N overrides, a user's own XLA_FLAGS are kept).
+from ._parallel import configure_host_devices as _configure_host_devices
+
+_configure_host_devices()
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

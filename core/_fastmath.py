@@ -14,17 +14,20 @@ input-to-output path, i.e. they are comparable to numpy's own float32 functions)
 =========  =======================  ==================  ==================
 function   argument range           float32 max error   float64 max error
 =========  =======================  ==================  ==================
-atan       all reals                2.4e-7 rad          2.3e-16 rad
-sin, cos   \\|x\\| <= 1e4 rad         6e-7 (1.3e-7 for    4e-16 (2.3e-16 for
-                                    \\|x\\| <= 4 rad)      \\|x\\| <= 4 rad)
-exp        [-80, 80]                relative 2.4e-7     relative 4.4e-16
+atan       all reals                2.4e-7 rad          4.5e-16 rad
+sin, cos   abs(x) <= 4 rad          2.0e-7              4.5e-16
+sin, cos   abs(x) <= 1e4 rad        6e-7                4.5e-16
+exp        [-80, 80] (clamped)      relative 2.4e-7     relative 4.5e-16
 =========  =======================  ==================  ==================
+
+(numpy's own float32 functions are within about 7e-8 of float64 on the same inputs; measured
+maxima here are 1.4e-7 for atan and 1.8e-7 for sin/cos in float32, 2-3e-16 in float64.)
 
 Algorithms: atan and exp are Cephes' (S. L. Moshier) argument reductions and coefficient sets;
 sin and cos reduce by multiples of pi with a three-part (Cody-Waite) pi and evaluate one odd
 polynomial on [-pi/2, pi/2] (float32: degree 9, minimax-fitted, 3.3e-9 truncation error; float64:
 Taylor to degree 21, truncation error 1.3e-18). sin and cos lose absolute accuracy in proportion
-to \\|x\\| beyond the table's range, like any float implementation.
+to abs(x) beyond the table's range, like any float implementation.
 
 The switch: :func:`fast_math_enabled` is read when a function is traced, so :func:`set_fast_math`
 clears JAX's compilation caches; :func:`exact_math` is a context manager for comparisons (tests).
@@ -102,7 +105,7 @@ _MOREBITS = 6.123233995736765886130e-17  # pi/2 - float64(pi/2), Cephes
 
 
 def atan(x):
-    """Arctangent, rad, in (-pi/2, pi/2); float32 max error 2.4e-7, float64 2.3e-16 (all reals)."""
+    """Arctangent, rad, in [-pi/2, pi/2]; max error float32 2.4e-7, float64 4.5e-16 (all reals)."""
     x = _as_float(x)
     a = jnp.abs(x)
     big = a > _T3P8
@@ -145,7 +148,7 @@ def _sin_reduced(x, shift: float):
 
 
 def sin(x):
-    """Sine of x (rad); max error float32 1.3e-7 for |x| <= 4, 6e-7 up to 1e4; float64 4e-16."""
+    """Sine of x (rad); max error float32 2e-7 for |x| <= 4, 6e-7 up to 1e4; float64 4.5e-16."""
     return _sin_reduced(_as_float(x), 0.0)
 
 
@@ -165,7 +168,7 @@ _EXP64_LN2 = (6.93145751953125e-1, 1.42860682030941723212e-6)
 
 
 def exp(x):
-    """Exponential; relative error float32 2.4e-7, float64 4.4e-16 on [-80, 80] (clamped there)."""
+    """Exponential; relative error float32 2.4e-7, float64 4.5e-16 on [-80, 80] (clamped there)."""
     x = _as_float(jnp.clip(_as_float(x), -80.0, 80.0))
     n = jnp.round(x * _LOG2E)
     c1, c2 = _EXP64_LN2 if _is64(x) else _EXP32_LN2

@@ -1,0 +1,111 @@
+"""The fast hot path (polynomial math, field-major batched kernels, vmap rule) computes the same
+physics as the plain exact-math path. (~90 s on 2 shared cores, mostly compilation)
+
+Tolerance: the envelope's fitted accelerations (a_X, a_Y m/s^2, a_psi rad/s^2) from 0.1 s rollouts
+may differ by less than 1e-3 between the fast and the exact path (float32: the same order as
+float32 rounding itself; float64: 1e-9, i.e. the approximations are invisible).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from nearlimits.core import _fastmath, berline, model
+
+VEHICLE = berline()
+N_STEPS = 100
+DT = 1e-3
+RNG = np.random.default_rng(7)
+
+
+def _controls(n):
+    lo, hi = np.array(VEHICLE.control_lower), np.array(VEHICLE.control_upper)
+    return lo + (hi - lo) * RNG.random((n, 3))
+
+
+CONTROLS = _controls(96)
+# Extremes of the box too: full braking with full steer, full drive, zero control.
+CONTROLS[:4] = [VEHICLE.control_lower, VEHICLE.control_upper, [0.0, 0.0, 0.0],
+                [VEHICLE.torque_front_min_nm, VEHICLE.torque_rear_min_nm, VEHICLE.steer_max_rad]]
+
+
+def _fitted_accelerations(final_and_traj):
+    """Least-squares quadratic fit of X, Y, psi over the rollout: 2 x leading coefficient."""
+    traj = np.asarray(final_and_traj, np.float64)  # (n, steps + 1, 14)
+    t = np.arange(traj.shape[1]) * DT
+    basis = np.stack([np.ones_like(t), t, t * t], axis=1)
+    coeffs, *_ = np.linalg.lstsq(basis, traj[:, :, [0, 1, 2]].transpose(1, 0, 2).reshape(len(t), -1), rcond=None)
+    return 2.0 * coeffs[2].reshape(traj.shape[0], 3)
+
+
+def _rollouts(vx, dtype, exact):
+    state0 = model.initial_state(VEHICLE, vx, 0.0, dtype)
+    batch = jnp.broadcast_to(state0, (len(CONTROLS), model.STATE_SIZE))
+    substeps = model.substeps_for_speed(VEHICLE, vx)
+    with _fastmath.exact_math(exact):
+        return model.rollout(VEHICLE, batch, jnp.asarray(CONTROLS, dtype), 1.0, N_STEPS, DT, substeps)
+
+
+@pytest.mark.parametrize("vx, dtype, tol", [(5.0, jnp.float32, 1e-3), (40.0, jnp.float32, 1e-3), (20.0, jnp.float64, 1e-9)])
+def test_fitted_accelerations_fast_vs_exact(vx, dtype, tol):
+    fast = _rollouts(vx, dtype, exact=False)
+    exact = _rollouts(vx, dtype, exact=True)
+    assert fast.dtype == dtype and exact.dtype == dtype
+    assert np.all(np.isfinite(np.asarray(fast)))
+    acc_fast, acc_exact = _fitted_accelerations(fast), _fitted_accelerations(exact)
+    # The comparison must be about real accelerations, not zeros.
+    assert np.max(np.abs(acc_exact[:, 1])) > 3.0
+    assert np.max(np.abs(acc_fast - acc_exact)) < tol
+
+
+@pytest.mark.parametrize("dtype, tol", [(jnp.float32, 1e-3), (jnp.float64, 1e-9)])
+def test_derivatives_fast_vs_exact_on_sampled_states(dtype, tol):
+    """Instantaneous accelerations (dv_x, dv_y m/s^2, yaw, roll, pitch rad/s^2) at states spread
+    over a whole rollout, in a batch: fast vs exact."""
+    traj = _rollouts(20.0, jnp.float64, exact=True)  # (n, 101, 14)
+    states = jnp.asarray(traj[:, ::10].reshape(-1, model.STATE_SIZE), dtype)
+    controls = jnp.asarray(np.repeat(CONTROLS, traj[:, ::10].shape[1], axis=0), dtype)
+    with _fastmath.exact_math(False):
+        fast = jax.jit(lambda s, u: model.derivatives(VEHICLE, s, u, 1.0))(states, controls)
+    with _fastmath.exact_math(True):
+        exact = jax.jit(lambda s, u: model.derivatives(VEHICLE, s, u, 1.0))(states, controls)
+    rows = [model.IVX, model.IVY, model.IYAW, model.IROLLD, model.IPITCHD]
+    assert np.max(np.abs(np.asarray(fast)[:, rows] - np.asarray(exact)[:, rows])) < tol
+
+
+def test_batched_vmapped_and_single_state_steps_agree():
+    """The three ways to call step (batch array, jax.vmap, one state at a time) give one answer."""
+    state0 = model.initial_state(VEHICLE, 15.0, 0.6, jnp.float64)
+    controls = jnp.asarray(CONTROLS[:8], jnp.float64)
+    batch = jnp.broadcast_to(state0, (8, model.STATE_SIZE))
+    batched = model.step(VEHICLE, batch, controls, 0.8, DT, 2)
+    vmapped = jax.vmap(lambda u: model.step(VEHICLE, state0, u, 0.8, DT, 2))(controls)
+    single = np.stack([np.asarray(model.step(VEHICLE, state0, u, 0.8, DT, 2)) for u in controls])
+    np.testing.assert_allclose(np.asarray(vmapped), np.asarray(batched), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(single, np.asarray(batched), rtol=0, atol=1e-12)
+    # Adaptive sub-steps: each state of a batch keeps its own count (a slow and a fast one).
+    mixed = jnp.stack([model.initial_state(VEHICLE, 1.0, 0.0, jnp.float64), state0])
+    adaptive = model.step(VEHICLE, mixed, controls[:2], 1.0, DT, None)
+    one_by_one = np.stack([np.asarray(model.step(VEHICLE, mixed[i], controls[i], 1.0, DT, None)) for i in range(2)])
+    np.testing.assert_allclose(np.asarray(adaptive), one_by_one, rtol=0, atol=1e-12)
+
+
+def test_float32_stays_float32_under_strict_promotion():
+    state0 = model.initial_state(VEHICLE, 20.0, 0.0, jnp.float32)
+    controls = jnp.asarray(CONTROLS[:4], jnp.float32)
+    with jax.numpy_dtype_promotion("strict"):
+        out = model.step(VEHICLE, jnp.broadcast_to(state0, (4, model.STATE_SIZE)), controls, jnp.float32(1.0), DT, 1)
+        single = model.step(VEHICLE, state0, controls[0], jnp.float32(1.0), DT, 1)
+    assert out.dtype == jnp.float32 and single.dtype == jnp.float32
+
+
+def test_step_stays_differentiable():
+    """The vmap rule on step must not cost autodiff: grad and jacfwd agree."""
+    state0 = model.initial_state(VEHICLE, 20.0, 0.0, jnp.float64)
+    u = jnp.asarray([500.0, -200.0, 0.1])
+    jac_rev = jax.jacrev(lambda c: model.step(VEHICLE, state0, c, 1.0, DT, 1))(u)
+    jac_fwd = jax.jacfwd(lambda c: model.step(VEHICLE, state0, c, 1.0, DT, 1))(u)
+    np.testing.assert_allclose(np.asarray(jac_rev), np.asarray(jac_fwd), rtol=1e-9, atol=1e-12)
+    # More drive torque -> more forward speed after one step.
+    assert float(jac_rev[model.IVX, 0]) > 0.0
