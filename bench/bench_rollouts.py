@@ -66,7 +66,8 @@ else:
         body = lambda s, _: (model.step(vehicle, s, u, 1.0, 1e-3, substeps), None)
         return jax.lax.scan(body, s, None, length=100)[0]
 
-    run = lambda: _parallel.batched_map(kernel, controls, batch_size=max(n, 1))
+    # Chunks of 8192 rollouts per device keep the working set in cache (one 10^5 chunk is slower).
+    run = lambda: _parallel.batched_map(kernel, controls, batch_size=8192 * _parallel.device_count())
 
 t0 = time.perf_counter(); first = run(); t_first = time.perf_counter() - t0
 walls, cpus = [], []
@@ -161,7 +162,8 @@ def main() -> None:
         "",
         f"Machine: {machine}. Command: `{command}`. Ratios are against the `plain` run of the same dtype "
         "in this run (plain: exact jnp math, vmap of a single-state scan, one device; fast: polynomial "
-        "math, field-major batched kernel, batch sharded over all host devices). CPU time sums all threads.",
+        "math, field-major batched kernel, batch sharded over all host devices in chunks of 8192 rollouts per "
+        "device). CPU time sums all threads; on a shared machine, CPU time per rollout is the steadier figure.",
         "",
         _table(results, baseline),
     ])
