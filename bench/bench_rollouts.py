@@ -162,7 +162,7 @@ def main() -> None:
         "",
         f"Machine: {machine}. Command: `{command}`. Ratios are against the `plain` run of the same dtype "
         "in this run (plain: exact jnp math, vmap of a single-state scan, one device; fast: polynomial "
-        "math, field-major batched kernel, batch sharded over all host devices in chunks of 8192 rollouts per "
+        "math, field-major batched kernel, batch sharded over all host devices in chunks of at most 8192 rollouts per "
         "device). CPU time sums all threads; on a shared machine, CPU time per rollout is the steadier figure.",
         "",
         _table(results, baseline),

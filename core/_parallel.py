@@ -91,8 +91,8 @@ def batched_map(fn: Callable, inputs: Any, batch_size: int = 16384, *, progress:
         is traced once per chunk shape, for a slice of ``chunk / device_count()`` rows; pass the
         same function object each time (the compiled program is cached on it).
       inputs: an array or pytree of arrays (numpy or JAX), all with the same leading length n.
-      batch_size: rows per chunk (memory is O(batch_size)); rounded up to a multiple of the device
-        count and capped at n. Below about 4096 rows per device the fixed per-step cost of a
+      batch_size: at most this many rows per chunk (memory is O(batch_size)), up to rounding to a
+        multiple of the device count; chunks are evened out so that little padding is computed. Below about 4096 rows per device the fixed per-step cost of a
         rollout dominates, so keep chunks large.
       progress: optional callable(fraction_done) called after each chunk.
 
@@ -115,7 +115,10 @@ def batched_map(fn: Callable, inputs: Any, batch_size: int = 16384, *, progress:
     if int(batch_size) < 1:
         raise ValueError(f"batch_size: must be a positive integer, got {batch_size!r}")
     n_dev = device_count()
-    chunk = n_dev * math.ceil(min(int(batch_size), n) / n_dev)
+    # As many chunks as batch_size asks for, but evened out so that the last one is not mostly
+    # padding (10^5 rows in chunks of 16384 would otherwise compute 14.7 % padding).
+    n_chunks = math.ceil(n / int(batch_size))
+    chunk = n_dev * math.ceil(n / (n_chunks * n_dev))
     call, sharding = _sharded(fn, n_dev)
 
     def launch(start: int):
