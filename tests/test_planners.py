@@ -168,7 +168,7 @@ def test_warm_start_needs_fewer_iterations(spielberg):
     state = PlannerState(500.0, 0.0, 0.0, 30.0, 0.0, 0.0)
     plan = warm.plan(state)
     warm_iters, cold_iters = 0, 0
-    for _ in range(6):
+    for _ in range(10):  # the first 4-5 replans still re-shape the initial plan (20-35 iterations each)
         state = advance(plan, 0.1)
         plan = warm.plan(state)
         warm_iters += warm.last_iterations
@@ -207,3 +207,54 @@ def test_obstacle_across_the_start_line_is_seen(spielberg):
     X, Y = spielberg.from_frenet(np.interp(t, plan.t_s, plan.s_m), np.interp(t, plan.t_s, plan.n_m))
     Xo, Yo = spielberg.from_frenet(ob.s_m, ob.n_m)
     assert np.min(np.hypot(X - Xo, Y - Yo)) >= ob.radius_m + planner.options.half_width_m
+
+
+def test_plans_stay_on_the_track_braking_into_spielberg_turn_1(spielberg):
+    """Spielberg T1 (R ~ 14 m at s ~ 450-460 m) approached at 32 m/s from the inside of the
+    straight: a 3 s horizon ends inside the corner. Followed perfectly replan after replan, every
+    plan keeps the car's footprint inside the track (the old planner, with a speed bound at its last
+    node only and the envelope's 9.3 m/s^2 braking, ran its plans past the outside edge here)."""
+    car = berline()
+    planner = make_planner("2di", spielberg, car)
+    o = planner.options
+    state = PlannerState(387.5, -4.27, 0.0, 32.1, 0.0, 0.0)
+    for _ in range(14):
+        plan = planner.plan(state)
+        assert plan.success, plan.status
+        for x in (o.footprint_front_m, -o.footprint_rear_m):
+            off = plan.n_m + x * np.sin(plan.xi_rad)
+            y = o.half_width_m * np.cos(plan.xi_rad)
+            assert np.all(off[1:] + y[1:] <= spielberg.width_left(plan.s_m[1:]) + 0.02)
+            assert np.all(off[1:] - y[1:] >= -spielberg.width_right(plan.s_m[1:]) - 0.02)
+        # the plan's speeds respect the viability bound: this start is 1.8 m/s above the profile and
+        # braking at the car's limit keeps the excess from growing (up to 0.2 m/s: the profile is
+        # per metre of centreline, and the plan's s advances at v cos(xi) / (1 - n kappa), not v)
+        excess = max(0.0, state.vx_mps - float(planner.viable_speed(state.s_m)))
+        assert np.all(plan.vx_mps[1:] <= planner.viable_speed(plan.s_m[1:]) + excess + 0.2)
+        assert np.all(plan.ax_mps2 >= -planner.straight_braking_mps2 - 1e-6)
+        state = advance(plan, 0.2)
+    assert state.s_m > 435.0
+
+
+@pytest.mark.parametrize("name", ["2di", "kinematic"])
+def test_viability_profile_can_brake_for_every_corner(spielberg, name):
+    """v_max(s) lies below the curvature limit sqrt(a_lat / |kappa|) (so well below it at the Remus
+    hairpin, R ~ 7.7 m at s ~ 1395 m) and never needs more than the car's straight-line braking
+    between two samples (the front brakes' torque limit, ~7.3 m/s^2 for the berline)."""
+    from nearlimits.core._tracking import braking_capability
+
+    car = berline()
+    planner = make_planner(name, spielberg, car)
+    v = planner.viable_speed(spielberg.s_m)
+    a_lat = planner.viability_limits["lateral_mps2"]
+    kappa = np.abs(spielberg.kappa_1pm)
+    assert np.all(v <= np.sqrt(a_lat / np.maximum(kappa, 1e-9)) + 1e-9)
+    hairpin = (spielberg.s_m > 1370) & (spielberg.s_m < 1420)
+    assert kappa[hairpin].max() > 0.1
+    assert v[hairpin].min() <= math.sqrt(a_lat / kappa[hairpin].max()) + 1e-9
+    brake = planner.viability_limits["braking_mps2"]
+    assert brake <= braking_capability(car) + 1e-9
+    decel = (v[:-1] ** 2 - v[1:] ** 2) / (2 * np.diff(spielberg.s_m))
+    assert decel.max() <= brake + 1e-6
+    if name == "2di":
+        assert a_lat <= APPROX.beta_mps2

@@ -60,6 +60,13 @@ from .base import Obstacle, Plan, PlannerState
 SIDE_BUMP_WIDTH = 1.4
 """Along-s scale of the side constraint's quartic bump, in obstacle semi-axes (see module doc)."""
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+RELIN_SHARE = 0.4
+"""Share of ``max_solve_time_s`` a re-linearisation pass may use (see FrenetMPC.plan)."""
+TRACK_MARGIN_M = 0.05
+"""Added to the footprint's half-width (tire outer edges) by planners built with a vehicle, m:
+the limits hold at the nodes only, and between nodes (up to 10 m apart) the path can bulge a few
+centimetres past them."""
+LIMIT_STATUSES = ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
 
 
 def check_option(field: str, value, lo: float, hi: float, unit: str = "") -> float:
@@ -81,6 +88,12 @@ class HorizonOptions:
     """Car half-width used against the track limits and obstacles, m."""
     half_length_m: float = 2.4
     """Car half-length used against obstacles (along s), m."""
+    footprint_front_m: float = 0.0
+    footprint_rear_m: float = 0.0
+    """Distances from the CoM to the front and rear edges of the footprint checked against the
+    track limits, m. With both 0 the car is a disc of radius half_width_m; otherwise each of the
+    4 corners (x in {front, -rear}, y = +-half_width) must stay inside: n + x sin(xi) +- y cos(xi)
+    (a car 0.3 rad off the track heading puts a front corner l_f sin(0.3) = 0.35 m further out)."""
     obstacle_margin_m: float = 0.3
     """Extra clearance kept from obstacles, m."""
     max_obstacles: int = 6
@@ -90,7 +103,18 @@ class HorizonOptions:
     track_penalty: float = 1.0e3
     """Weight of the soft-constraint slacks (linear and quadratic), per m."""
     max_iter: int = 100
-    """Solver iteration limit per replan."""
+    """Solver iteration limit per IPOPT call."""
+    max_solve_time_s: float = 0.08
+    """Wall-clock budget of one replan, s, below the 0.1 s replanning period: the first IPOPT call
+    stops there (``max_wall_time``), a re-linearisation pass may use 40 % of it and starts only
+    while that much is left. A solve that runs out of time or iterations returns its last iterate if that
+    is dynamically consistent and inside its hard bounds (counted in ``stats['truncated']``), else
+    the shifted previous plan (a failure)."""
+    first_solve_time_s: float = 2.0
+    """Wall-clock limit of a solve with no previous plan to fall back on (the first, or after
+    reset()), s: IPOPT is restarted from its iterate and re-linearised while this lasts."""
+    viability: bool = True
+    """Bound v <= v_max(s) (the viability profile) at every node, softly; False: last node only."""
     v_max_mps: float = 90.0
 
     def __post_init__(self) -> None:
@@ -101,6 +125,8 @@ class HorizonOptions:
             raise ParameterError("horizon_s", f"must be 2 to 200 whole steps of step_s ({self.step_s} s), got {self.horizon_s} s")
         check_option("half_width_m", self.half_width_m, 0.0, 3.0, "m")
         check_option("half_length_m", self.half_length_m, 0.0, 10.0, "m")
+        check_option("footprint_front_m", self.footprint_front_m, 0.0, 10.0, "m")
+        check_option("footprint_rear_m", self.footprint_rear_m, 0.0, 10.0, "m")
         check_option("obstacle_margin_m", self.obstacle_margin_m, 0.0, 5.0, "m")
         if not isinstance(self.max_obstacles, int) or not 0 <= self.max_obstacles <= 32:
             raise ParameterError("max_obstacles", f"must be an integer in [0, 32], got {self.max_obstacles!r}")
@@ -110,25 +136,45 @@ class HorizonOptions:
         if not isinstance(self.max_iter, int) or not 0 <= self.max_iter <= 10000:
             raise ParameterError("max_iter", f"must be an integer in [0, 10000], got {self.max_iter!r}")
         check_option("v_max_mps", self.v_max_mps, 1.0, 150.0, "m/s")
+        check_option("max_solve_time_s", self.max_solve_time_s, 1e-3, 60.0, "s")
+        check_option("first_solve_time_s", self.first_solve_time_s, 1e-3, 600.0, "s")
 
     @property
     def n_steps(self) -> int:
         return int(round(self.horizon_s / self.step_s))
 
 
-def terminal_speed_profile(track: Track, lateral_mps2: float, braking_mps2: float, v_max_mps: float) -> np.ndarray:
-    """Largest speed at each sample from which every corner ahead can still be taken (m/s).
+def viability_speed_profile(track: Track, lateral_mps2: float, braking_mps2: float,
+                            accel_mps2: Callable[[float], float] | float, v_max_mps: float) -> np.ndarray:
+    """Maximum-speed profile v_max(s) of the centreline (m/s at each track sample, periodic).
 
-    Curvature limit sqrt(a_lat / |kappa|), then a backward pass v_i^2 <= v_{i+1}^2 + 2 a_brake ds
-    run twice round the lap so that it is periodic.
+    The classic forward-backward pass on a friction ellipse with semi-axes (a_lon, a_lat):
+    1. curvature limit v <= sqrt(a_lat / |kappa|) (and ``v_max_mps``);
+    2. backward pass (braking into each corner), run twice round the lap so that it is periodic:
+       v_i^2 <= v_{i+1}^2 + 2 ds a_brake sqrt(1 - (v_{i+1}^2 |kappa_i| / a_lat)^2), i.e. only the
+       longitudinal grip left over by the cornering at that point brakes the car;
+    3. forward pass (accelerating out of them) likewise with a_accel(v) (drive-limited).
+    From any speed at or below this profile the corners ahead can still be taken with these limits
+    (straight-line braking ``braking_mps2`` is the most the car can do); above it they cannot.
     """
-    kappa = np.abs(track.kappa_1pm)
+    kappa = np.abs(np.asarray(track.kappa_1pm, float))
     v = np.minimum(np.sqrt(lateral_mps2 / np.maximum(kappa, 1e-9)), v_max_mps)
     ds = track.step_m
     k = len(v)
+    accel = accel_mps2 if callable(accel_mps2) else (lambda _v, a=float(accel_mps2): a)
+
+    def share(vv, kap):  # fraction of the longitudinal grip left while cornering
+        return math.sqrt(max(0.0, 1.0 - (vv * vv * kap / lateral_mps2) ** 2))
+
     for _ in range(2):
         for i in range(k - 1, -1, -1):
-            v[i] = min(v[i], math.sqrt(v[(i + 1) % k] ** 2 + 2.0 * braking_mps2 * ds))
+            vn = v[(i + 1) % k]
+            v[i] = min(v[i], math.sqrt(vn * vn + 2.0 * braking_mps2 * share(vn, kappa[i]) * ds))
+    for _ in range(2):
+        for i in range(k):
+            vp = v[i - 1]
+            a = max(float(accel(vp)), 0.0) * share(vp, kappa[i])
+            v[i] = min(v[i], math.sqrt(vp * vp + 2.0 * a * ds))
     return v
 
 
@@ -157,15 +203,18 @@ class FrenetMPC:
     ipopt_overrides: dict = {}
     """Extra IPOPT options (class-level; for experiments)."""
 
-    def __init__(self, track: Track, options: HorizonOptions, lateral_mps2: float, braking_mps2: float):
+    def __init__(self, track: Track, options: HorizonOptions, lateral_mps2: float, braking_mps2: float,
+                 accel_mps2: Callable[[float], float] | float):
         if not isinstance(track, Track):
             raise ParameterError("track", f"must be a nearlimits.core.track.Track, got {type(track).__name__}")
         self.track = track
         self.options = options
         self.n_steps = options.n_steps
-        self._v_term = terminal_speed_profile(track, lateral_mps2, braking_mps2, options.v_max_mps)
+        self.viability_limits = {"lateral_mps2": float(lateral_mps2), "braking_mps2": float(braking_mps2)}
+        self._v_viable = viability_speed_profile(track, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps)
         self.n_solves = 0
         self.n_failures = 0
+        self.n_truncated = 0
         self.total_iterations = 0
         self.last_iterations = 0
         self.last_status = ""
@@ -180,7 +229,8 @@ class FrenetMPC:
         self._M = -1
         self._select(0)
 
-    _VARIANT_FIELDS = ("_nlp_sizes", "_lbw", "_ubw", "_lbg", "_ubg", "_ix", "_iu", "_g_rate0", "_solver", "_solver_cold")
+    _VARIANT_FIELDS = ("_nlp_sizes", "_lbw", "_ubw", "_lbg", "_ubg", "_ix", "_iu", "_g_rate0", "_solver", "_solver_cold",
+                       "_solver_relin")
 
     def _select(self, M: int) -> None:
         if M == self._M:
@@ -202,9 +252,10 @@ class FrenetMPC:
         U = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
         E = [ca.SX.sym(f"e{k}") for k in range(N + 1)]  # track / soft-state slack
         EO = [ca.SX.sym(f"eo{k}") for k in range(N + 1)]  # obstacle slack
+        EV = [ca.SX.sym(f"ev{k}") for k in range(N + 1)]  # viability (speed) slack, m/s
         P_u_prev = ca.SX.sym("u_prev", nu)
         # local track model per node k (see _track_params): rows s_ref, kappa0, kappa1, wl0, wl1,
-        # wr0, wr1, vterm0, vterm1; each quantity is q0 + q1 (s - s_ref) around the guess
+        # wr0, wr1, vmax0, vmax1; each quantity is q0 + q1 (s - s_ref) around the guess
         P_trk = ca.SX.sym("trk", 9, N + 1)
 
         def lin(k, row, s):
@@ -224,26 +275,38 @@ class FrenetMPC:
             w += [X[k]]
             lbw += list(xlb)
             ubw += list(xub)
-            w += [E[k], EO[k]]
-            lbw += [0.0, 0.0]
-            ubw += [ca.inf, ca.inf]
-            J += pen * (E[k] + E[k] ** 2) + pen * (EO[k] + EO[k] ** 2)
+            w += [E[k], EO[k], EV[k]]
+            lbw += [0.0, 0.0, 0.0]
+            ubw += [ca.inf, ca.inf, ca.inf]
+            J += pen * (E[k] + E[k] ** 2) + pen * (EO[k] + EO[k] ** 2) + pen * (EV[k] + EV[k] ** 2)
             if k < N:
                 w += [U[k]]
                 lbw += list(ulb)
                 ubw += list(uub)
             if k > 0:
-                s_k, n_k = X[k][0], X[k][1]
-                g += [n_k - (lin(k, 3, s_k) - o.half_width_m) - E[k]]
-                lbg += [-ca.inf]
-                ubg += [0.0]
-                g += [-(lin(k, 5, s_k) - o.half_width_m) - n_k - E[k]]
-                lbg += [-ca.inf]
-                ubg += [0.0]
+                s_k, n_k, xi_k = X[k][0], X[k][1], X[k][2]
+                if o.footprint_front_m == 0.0 and o.footprint_rear_m == 0.0:
+                    corners = [(n_k + o.half_width_m, n_k - o.half_width_m)]
+                else:
+                    y = o.half_width_m * ca.cos(xi_k)
+                    corners = [(n_k + x * ca.sin(xi_k) + y, n_k + x * ca.sin(xi_k) - y)
+                               for x in (o.footprint_front_m, -o.footprint_rear_m)]
+                for left_edge, right_edge in corners:
+                    g += [left_edge - lin(k, 3, s_k) - E[k]]
+                    lbg += [-ca.inf]
+                    ubg += [0.0]
+                    g += [-lin(k, 5, s_k) - right_edge - E[k]]
+                    lbg += [-ca.inf]
+                    ubg += [0.0]
                 for expr, lo, hi in self._soft_state_constraints(X[k]):
                     g += [expr - E[k]]
                     lbg += [lo]
                     ubg += [hi]
+                if o.viability or k == N:
+                    # viability: from here the corners ahead can still be taken (soft, own slack)
+                    g += [self._speed(X[k]) - lin(k, 7, s_k) - EV[k]]
+                    lbg += [-ca.inf]
+                    ubg += [0.0]
                 # obstacles: at the node and at points in between (nodes are up to 15 m apart at speed)
                 for frac in np.arange(1, o.obstacle_substeps + 1) / o.obstacle_substeps:
                     s_q = X[k - 1][0] + frac * (s_k - X[k - 1][0])
@@ -272,11 +335,6 @@ class FrenetMPC:
                     g += [expr]
                     lbg += [lo]
                     ubg += [hi]
-        # terminal speed set (soft, shares the last slack)
-        g += [self._speed(X[N]) - lin(N, 7, X[N][0]) - E[N]]
-        lbg += [-ca.inf]
-        ubg += [0.0]
-
         wv = ca.vertcat(*w)
         gv = ca.vertcat(*g)
         pv = ca.vertcat(P_u_prev, ca.vec(P_trk), ca.vec(P_obs))
@@ -286,9 +344,9 @@ class FrenetMPC:
         self._lbg = np.array(lbg, dtype=float)
         self._ubg = np.array(ubg, dtype=float)
         # index maps into w
-        stride = nx + 2 + nu
+        stride = nx + 3 + nu
         self._ix = [np.arange(k * stride, k * stride + nx) for k in range(N + 1)]
-        self._iu = [np.arange(k * stride + nx + 2, k * stride + nx + 2 + nu) for k in range(N)]
+        self._iu = [np.arange(k * stride + nx + 3, k * stride + nx + 3 + nu) for k in range(N)]
         opts = {
             "expand": True,
             "print_time": False,
@@ -297,6 +355,7 @@ class FrenetMPC:
                 "print_level": 0,
                 "sb": "yes",
                 "max_iter": self.options.max_iter,
+                "max_wall_time": self.options.max_solve_time_s,
                 # measured on 40 Spielberg replans: no gradient scaling and tol 1e-4 halve the
                 # iterations (295 -> 162) and reach the same progress as tighter settings
                 "nlp_scaling_method": "none",
@@ -316,6 +375,9 @@ class FrenetMPC:
         # a cold start (no multipliers) needs IPOPT's usual interior initialisation
         cold = {**opts, "ipopt": {k: v for k, v in opts["ipopt"].items() if not k.startswith("warm_start")}}
         self._solver_cold = ca.nlpsol(f"mpc_{self.name}_cold", "ipopt", nlp, cold)
+        # re-linearisation passes (warm, usually a few iterations) get what is left of the budget
+        relin = {**opts, "ipopt": {**opts["ipopt"], "max_wall_time": RELIN_SHARE * self.options.max_solve_time_s}}
+        self._solver_relin = ca.nlpsol(f"mpc_{self.name}_relin", "ipopt", nlp, relin)
 
     # --- per-solve data ------------------------------------------------------------------------
     def _obstacle_params(self, s_local0: float, x_guess: np.ndarray, obstacles: tuple[Obstacle, ...]) -> np.ndarray:
@@ -371,11 +433,16 @@ class FrenetMPC:
         return side
 
     def _track_params(self, s_guess: np.ndarray) -> np.ndarray:
-        """Local linear models of curvature, widths and terminal speed around the guess's s.
+        """Local linear models of curvature, widths and viable speed around the guess's s.
 
         Curvature on interval k is the least-squares line through 9 samples over the guessed
         interval widened by a quarter on each side (it averages, rather than misses, a peak between
-        nodes); widths and the terminal speed are tangent lines at the guessed node.
+        nodes); widths and the viable speed v_max(s) are bounds, so they get the least-squares
+        slope through 9 samples within half an interval either side of the node, shifted down to
+        lie below every sample (a tangent where a width or the profile bends, e.g. where braking
+        for a corner starts or at the V of v_max at an apex, would extrapolate a slope that holds
+        for a few metres only: tangent widths let plans end 0.1 m past a widening edge at
+        Spielberg T1, and a mean line let plans run 1.7 m/s above v_max at its apex).
         """
         tr = self.track
         N = self.n_steps
@@ -391,15 +458,20 @@ class FrenetMPC:
         slope = ((dx - mx[:, None]) * (kap - mk[:, None])).sum(axis=1) / ((dx - mx[:, None]) ** 2).sum(axis=1)
         P[1] = mk - slope * mx
         P[2] = slope
-        h = 1.0
-        for row, fn in ((3, tr.width_left), (5, tr.width_right), (7, self._v_term_at)):
-            P[row] = fn(s_guess)
-            P[row + 1] = (fn(s_guess + h) - fn(s_guess - h)) / (2 * h)
+        half = 0.5 * np.maximum(span, 2.0)
+        dv = half[:, None] * np.linspace(-1.0, 1.0, 9)[None, :]
+        for row, fn in ((3, tr.width_left), (5, tr.width_right), (7, self.viable_speed)):
+            q = fn(s_guess[:, None] + dv)
+            slope = (dv * (q - q.mean(axis=1)[:, None])).sum(axis=1) / (dv**2).sum(axis=1)
+            P[row + 1] = slope
+            P[row] = (q - slope[:, None] * dv).min(axis=1)  # shifted down onto the lowest sample
         return P
 
-    def _v_term_at(self, s_m):
+    def viable_speed(self, s_m):
+        """The viability profile v_max(s), m/s (periodic in s): the highest speed from which the
+        corners ahead can still be taken (see :func:`viability_speed_profile`)."""
         L = self.track.length_m
-        return np.interp(np.mod(s_m, L), np.append(self.track.s_m, L), np.append(self._v_term, self._v_term[0]))
+        return np.interp(np.mod(s_m, L), np.append(self.track.s_m, L), np.append(self._v_viable, self._v_viable[0]))
 
     def _push_guess_aside(self, x_guess: np.ndarray, p: np.ndarray, s_o: float) -> None:
         """Bend the guess round an obstacle, to the side with more free width.
@@ -437,7 +509,9 @@ class FrenetMPC:
         for i in range(self.nx):
             Xs[:, i] = np.interp(tq, t, Xp[:, i])
         beyond = tq > t[-1]
-        Xs[beyond, 0] = Xp[-1, 0] + self._speed_np(Xp[-1]) * (tq[beyond] - t[-1])
+        # the tail is extended at the last planned speed, capped by the viability profile
+        v_tail = min(self._speed_np(Xp[-1]), float(self.viable_speed(Xp[-1, 0])))
+        Xs[beyond, 0] = Xp[-1, 0] + max(v_tail, 0.5) * (tq[beyond] - t[-1])
         idx = np.minimum((tq[:-1] / h).astype(int), N - 1)
         Us = Up[idx].copy()
         return Xs, Us
@@ -446,15 +520,20 @@ class FrenetMPC:
         N, h = self.n_steps, self.options.step_s
         v = max(self._speed_np(x0), 1.0)
         X = np.tile(x0, (N + 1, 1)).astype(float)
-        X[:, 0] = x0[0] + v * h * np.arange(N + 1)
+        # s advances at min(current speed, v_max(s)): a guess that already slows for the corner
+        # ahead keeps the local track models (fitted around the guess) near the solution
+        speeds = np.full(N + 1, v)
+        for k in range(1, N + 1):
+            speeds[k] = max(1.0, min(v, float(self.viable_speed(X[k - 1, 0]))))
+            X[k, 0] = X[k - 1, 0] + 0.5 * (speeds[k - 1] + speeds[k]) * h
         X[:, 2] = 0.0
         X[0] = x0
-        self._cold_state_fill(X, v)
+        self._cold_state_fill(X, speeds)
         U = np.tile(np.asarray(self._guess_controls, dtype=float), (N, 1))
         return X, U
 
-    def _cold_state_fill(self, X: np.ndarray, v: float) -> None:
-        """Hook: set model-specific states of a cold guess (e.g. velocities)."""
+    def _cold_state_fill(self, X: np.ndarray, v: np.ndarray) -> None:
+        """Hook: set model-specific states of a cold guess (e.g. velocities; ``v`` per node, m/s)."""
 
     # --- public API ----------------------------------------------------------------------------
     def prepare(self, obstacles: tuple[Obstacle, ...] = ()) -> None:
@@ -477,6 +556,7 @@ class FrenetMPC:
         return {
             "solves": self.n_solves,
             "failures": self.n_failures,
+            "truncated": self.n_truncated,
             "total_iterations": self.total_iterations,
             "last_iterations": self.last_iterations,
             "last_status": self.last_status,
@@ -529,14 +609,24 @@ class FrenetMPC:
             args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
             solver = self._solver
         ok = False
+        truncated = False
         status = "exception"
         iters = 0
         s_guess = Xg[:, 0]
         ix0 = np.array([i[0] for i in self._ix])
         try:
             # the track model is linearised around the guess's s: when the solution moved further
-            # than half an interval, re-linearise around it and solve again (at most twice)
-            for _ in range(3):
+            # than half an interval, re-linearise around it and solve again (while time is left)
+            first_plan = self._prev is None
+            attempt = 0
+            while attempt < 4:
+                # the first IPOPT call stops at max_solve_time_s (max_wall_time); a re-linearisation
+                # pass (limited to RELIN_SHARE of it) starts only while that much is left, so a replan
+                # ends within the budget
+                elapsed = time.perf_counter() - t_start
+                if attempt > 0 and elapsed > (self.options.first_solve_time_s if first_plan
+                                              else (1.0 - RELIN_SHARE) * self.options.max_solve_time_s):
+                    break  # keep the last solution (its track model is a little off) rather than run late
                 args["p"] = np.concatenate([u_prev, self._track_params(s_guess).ravel(order="F"), P_obs.ravel(order="F")])
                 sol = solver(**args)
                 st = solver.stats()
@@ -544,18 +634,28 @@ class FrenetMPC:
                 iters += int(st.get("iter_count", 0))
                 wopt = np.asarray(sol["x"]).ravel()
                 ok = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(wopt)))
-                if not ok:
+                if (not ok and first_plan and status == "Maximum_WallTime_Exceeded"
+                        and time.perf_counter() - t_start < self.options.first_solve_time_s):
+                    # no plan yet, so nothing to fall back on: continue from the iterate
+                    args.update(x0=wopt, lam_g0=np.asarray(sol["lam_g"]).ravel(), lam_x0=np.asarray(sol["lam_x"]).ravel())
+                    solver = self._solver
+                    continue
+                if not ok and status in LIMIT_STATUSES and iters > 0 and self._consistent(sol, args):
+                    ok = truncated = True  # out of time or iterations, but a drivable iterate
+                if not ok or truncated:
                     break
+                attempt += 1
                 s_sol = wopt[ix0]
                 span = np.maximum(np.diff(s_guess, append=s_guess[-1] + 1.0), 0.5)
                 if np.all(np.abs(s_sol - s_guess) <= 0.5 * span + 0.5):
                     break
                 s_guess = s_sol
                 args.update(x0=wopt, lam_g0=np.asarray(sol["lam_g"]).ravel(), lam_x0=np.asarray(sol["lam_x"]).ravel())
-                solver = self._solver
+                solver = self._solver if first_plan else self._solver_relin
         except Exception as exc:  # a solver crash must never end the run
             status = f"exception: {exc}"[:200]
             ok = False
+        self.n_truncated += int(truncated)
         self.n_solves += 1
         self.last_iterations = iters
         self.total_iterations += iters
@@ -575,6 +675,17 @@ class FrenetMPC:
             self._lam_x = None
         self.last_controls = U.copy()
         return self._plan_from(X, U, time.perf_counter() - t_start, ok, status)
+
+    def _consistent(self, sol, args, tol: float = 1e-3) -> bool:
+        """True when an iterate satisfies the hard constraints (dynamics, bounds) within ``tol``:
+        the slacks absorb the soft ones, so such an iterate is a drivable (if suboptimal) plan."""
+        g = np.asarray(sol["g"]).ravel()
+        x = np.asarray(sol["x"]).ravel()
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(x))):
+            return False
+        viol_g = np.maximum(args["lbg"] - g, g - args["ubg"])
+        viol_x = np.maximum(args["lbx"] - x, x - args["ubx"])
+        return float(max(viol_g.max(initial=0.0), viol_x.max(initial=0.0))) <= tol
 
     def _speed_np(self, x: np.ndarray) -> float:
         return float(np.asarray(ca.DM(self._speed(ca.DM(x)))).ravel()[0])

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..approximation import ConvexApproximation, paper_approximation
 from .._errors import ParameterError
-from ._common import FrenetMPC, HorizonOptions, check_option
+from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions, check_option
 from .base import Plan, PlannerState
 
 
@@ -53,6 +53,8 @@ class DoubleIntegratorPlanner(FrenetMPC):
         vx_min_mps: float = 1.0,
         rate_weights: tuple[float, float, float] = (2e-3, 2e-3, 1e-3),
         vehicle=None,
+        approximation_margin: float = 0.95,
+        straight_braking_mps2: float | None = None,
         **options,
     ):
         if approximation is None:
@@ -60,19 +62,30 @@ class DoubleIntegratorPlanner(FrenetMPC):
         if not isinstance(approximation, ConvexApproximation):
             raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
         self.approximation = approximation
+        self.approximation_margin = check_option("approximation_margin", approximation_margin, 0.5, 1.0)
+        if straight_braking_mps2 is None:
+            from .._tracking import braking_capability
+            from ..vehicle import berline
+
+            straight_braking_mps2 = braking_capability(vehicle if vehicle is not None else berline())
+        self.straight_braking_mps2 = check_option("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
         self.vy_ratio_max = check_option("vy_ratio_max", vy_ratio_max, 0.0, 1.0)
         self.vx_min_mps = check_option("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 3:
             raise ParameterError("rate_weights", "must be 3 weights (a_x, a_y, a_psi)")
         self._rate_weights = tuple(check_option("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
         if vehicle is not None and "half_width_m" not in options:
-            options["half_width_m"] = vehicle.half_track_m + 0.1
+            options["half_width_m"] = vehicle.half_track_m + 0.1 + TRACK_MARGIN_M
             options.setdefault("half_length_m", 0.5 * vehicle.wheelbase_m + 0.9)
+        if vehicle is not None:
+            options.setdefault("footprint_front_m", vehicle.lf_m)
+            options.setdefault("footprint_rear_m", vehicle.lr_m)
         opts = HorizonOptions(horizon_s=horizon_s, step_s=step_s, **options)
-        a = approximation
-        lateral = 0.9 * a.beta_mps2
-        braking = 0.6 * min(a.alpha_mps2, -a.ax_min(0.5 * sum(a.v_range_mps)))
-        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=braking)
+        a, m = approximation, self.approximation_margin
+        lateral = m * a.beta_mps2
+        braking = min(m * a.alpha_mps2, -m * a.ax_min(0.5 * sum(a.v_range_mps)), self.straight_braking_mps2)
+        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=braking,
+                         accel_mps2=lambda v: m * float(a.ax_max(max(v, a.v_range_mps[0]))))
 
     # --- model hooks -------------------------------------------------------------------------
     def _rhs(self, x, u, kappa):
@@ -96,19 +109,21 @@ class DoubleIntegratorPlanner(FrenetMPC):
     def _control_bounds(self):
         a = self.approximation
         big = 2.0 * max(a.alpha_mps2, a.beta_mps2)
-        return ([-big, -big, -50.0], [big, big, 50.0])
+        # straight-line braking: the car cannot brake harder than its brakes and axle loads allow
+        # (the envelope's a_X^min needs steering; see the module docstring)
+        return ([-self.straight_braking_mps2, -big, -50.0], [big, big, 50.0])
 
     def _stage_constraints(self, x, u):
-        a = self.approximation
+        a, m = self.approximation, self.approximation_margin
         vx = x[3]
         ax, ay, apsi = u[0], u[1], u[2]
         cons = [
-            ((ax / a.alpha_mps2) ** 2 + (ay / a.beta_mps2) ** 2, -ca.inf, 1.0),
-            (ax - a.ax_min(vx), 0.0, ca.inf),
-            (ax - a.ax_max(vx), -ca.inf, 0.0),
+            ((ax / (m * a.alpha_mps2)) ** 2 + (ay / (m * a.beta_mps2)) ** 2, -ca.inf, 1.0),
+            (ax - m * a.ax_min(vx), 0.0, ca.inf),
+            (ax - m * a.ax_max(vx), -ca.inf, 0.0),
         ]
         for row, bi in zip(a.A, a.b):
-            cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, bi))
+            cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, m * bi))
         return cons
 
     def _soft_state_constraints(self, x):
@@ -122,10 +137,10 @@ class DoubleIntegratorPlanner(FrenetMPC):
         return np.array([state.s_m, state.n_m, state.xi_rad, max(state.vx_mps, self.vx_min_mps),
                          state.vy_mps, state.yaw_rate_radps], dtype=float)
 
-    def _cold_state_fill(self, X: np.ndarray, v: float) -> None:
-        X[1:, 3] = v
+    def _cold_state_fill(self, X: np.ndarray, v: np.ndarray) -> None:
+        X[1:, 3] = v[1:]
         X[1:, 4] = 0.0
-        X[1:, 5] = v * self.track.curvature(X[1:, 0])
+        X[1:, 5] = v[1:] * self.track.curvature(X[1:, 0])
 
     def _plan_from(self, X, U, solve_time_s, ok, status) -> Plan:
         return self._make_plan(X, U, U[:, 0], U[:, 1], U[:, 2], X[:, 3], X[:, 4], X[:, 5], solve_time_s, ok, status)

@@ -37,7 +37,7 @@ import numpy as np
 
 from .._errors import ParameterError
 from ..vehicle import GRAVITY_MPS2, VehicleParams
-from ._common import FrenetMPC, HorizonOptions, check_option
+from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions, check_option
 from .base import Plan, PlannerState
 
 
@@ -62,6 +62,7 @@ class KinematicBicyclePlanner(FrenetMPC):
         v_min_mps: float = 1.0,
         rate_weights: tuple[float, float] = (2e-3, 1.0),
         approximation=None,
+        straight_braking_mps2: float | None = None,
         **options,
     ):
         if not isinstance(vehicle, VehicleParams):
@@ -80,12 +81,19 @@ class KinematicBicyclePlanner(FrenetMPC):
         self.a_max_mps2 = min(2.0 * vehicle.torque_front_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg
                               + 2.0 * vehicle.torque_rear_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg,
                               self.mu * GRAVITY_MPS2)
-        self.a_min_mps2 = -self.mu * GRAVITY_MPS2
-        options.setdefault("half_width_m", vehicle.half_track_m + 0.1)
+        if straight_braking_mps2 is None:
+            from .._tracking import braking_capability
+
+            straight_braking_mps2 = braking_capability(vehicle, self.mu)
+        straight_braking_mps2 = check_option("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
+        self.a_min_mps2 = -min(self.mu * GRAVITY_MPS2, straight_braking_mps2)
+        options.setdefault("half_width_m", vehicle.half_track_m + 0.1 + TRACK_MARGIN_M)
         options.setdefault("half_length_m", 0.5 * vehicle.wheelbase_m + 0.9)
+        options.setdefault("footprint_front_m", vehicle.lf_m)
+        options.setdefault("footprint_rear_m", vehicle.lr_m)
         opts = HorizonOptions(horizon_s=horizon_s, step_s=step_s, **options)
-        lateral = 0.9 * (self.ay_max_mps2 if self.ay_max_mps2 is not None else self.mu * GRAVITY_MPS2)
-        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=0.6 * -self.a_min_mps2)
+        lateral = self.ay_max_mps2 if self.ay_max_mps2 is not None else self.mu * GRAVITY_MPS2
+        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=-self.a_min_mps2, accel_mps2=self.a_max_mps2)
 
     # --- model hooks -------------------------------------------------------------------------
     def _beta(self, delta):
@@ -125,8 +133,8 @@ class KinematicBicyclePlanner(FrenetMPC):
         v = max(math.hypot(state.vx_mps, state.vy_mps), self.v_min_mps)
         return np.array([state.s_m, state.n_m, state.xi_rad, v], dtype=float)
 
-    def _cold_state_fill(self, X: np.ndarray, v: float) -> None:
-        X[1:, 3] = v
+    def _cold_state_fill(self, X: np.ndarray, v: np.ndarray) -> None:
+        X[1:, 3] = v[1:]
 
     def _plan_from(self, X, U, solve_time_s, ok, status) -> Plan:
         veh = self.vehicle
