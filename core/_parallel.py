@@ -1,7 +1,8 @@
 """Use every core for batched rollouts: host device count, and a map that shards a batch over devices.
 
-Why: XLA's CPU backend runs one of our rollout programs on one core (the scan over time is
-sequential and its per-step kernels are too small to split across threads). Exposing N host
+Why: XLA's CPU backend runs one rollout program largely on one core (the scan over time is
+sequential and its per-step kernels are small; the benchmark shows one device using 1-2 cores
+depending on load). Exposing N host
 "devices" (``--xla_force_host_platform_device_count=N``) and giving each device a slice of the
 batch runs N programs at once, one per core. On a GPU, JAX sees one (or more) GPU devices and
 the same code shards over those instead.
