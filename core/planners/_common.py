@@ -7,14 +7,15 @@ t_k = k * step_s, k = 0..N (N = horizon_s / step_s):
                + sum_k  w_rate |u_k - u_{k-1}|^2            small regularisation of control rates
                + rho_1 sum e_k + rho_2 sum e_k^2            exact penalty on the soft constraints
     subject to x_{k+1} = RK4(f, x_k, u_k, step_s)           the planner's own model in Frenet coordinates
-               -(w_right(s_k) - h) - e_k <= n_k <= w_left(s_k) - h + e_k      track limits, h = car half-width
+               -w_right(s_k) - e_k <= corner_j(n_k, xi_k) <= w_left(s_k) + e_k   track limits, 4 footprint corners
                obstacle clearance (see below), slack eo_k
-               v_N <= v_term(s_N) + e_N                     terminal speed set (see below)
+               v_k <= v_max(s_k) + ev_k, k = 1..N            viability bound (see below)
                model constraints (accelerations, steering...)
 
 Frames: s is the arc length of the track centreline, n the left offset, xi = psi - theta_track(s).
-The track's curvature, widths and terminal speed enter as local linear models in s around the
-guess (parameters of the NLP, see ``_track_params``): s stays a free variable and the models are
+The track's curvature, widths and viable speed enter as local linear models in s around the
+guess (parameters of the NLP, see ``_track_params``; the bounds' lines are shifted to lie below
+every sample near the node): s stays a free variable and the models are
 re-fitted and the NLP solved again when the solution's s moves more than half an interval from the
 guess. Global CasADi interpolants over the whole lap were tried first: they made every function
 evaluation 2x slower and the generated C 6 MB. The NLP's s starts at s_0 mod L and the plan is
@@ -32,11 +33,37 @@ from a guess through the obstacle its lateral gradient vanishes and IPOPT often 
 stop in front of it; the side-constrained form always has a lateral gradient. It is enforced at the
 nodes and at ``obstacle_substeps`` points between them (nodes are 12 m apart at 60 m/s).
 
-Terminal set: maximising s_N alone lets the plan end at a speed from which the next corner cannot
-be taken (a 3 s horizon does not see far enough to brake from 60 m/s). A speed profile
-v_term(s) is precomputed once per track (curvature limit then a backward braking pass, with the
-planner's own lateral and braking limits) and bounds only the final speed, softly. It is not a
-reference: inside the horizon the planner picks its own speed.
+Viability bound (every node, not only the last). Maximising s_N alone lets the plan reach a
+speed from which the next corner cannot be taken: at 45-50 m/s a 3 s horizon sees a hairpin only
+~40 m ahead. With a speed bound at the last node only, plans ended inside Spielberg T1 too fast
+and pointed outward (from s = 387.5 m, n = -4.27 m, 32 m/s the plan's footprint ended 0.6 m past
+the edge), and the car left the track 3-6 times a lap by 11-16 m. A maximum-speed profile
+v_max(s) is precomputed once per track and per planner (:func:`viability_speed_profile`: the
+classic forward-backward pass on the centreline with the friction ellipse, lateral limit
+sqrt(a_lat / |kappa|), braking and drive limits scaled by the grip the cornering leaves) and
+bounds the speed at every node, softly (own slack ev_k, same heavy weight as the track slack).
+It is a feasibility (viability) bound, not a reference: the objective stays progress and the
+planner picks any speed below it. The centreline is a conservative choice (a racing line has a
+larger radius than the centreline in a hairpin); the braking value is the car's straight-line
+capability (the planner's own straight-line bound, see the planners), never the envelope's
+a_X^min, which the car only reaches while steering.
+
+Footprint. The track limits bound the four corners of the footprint rectangle (``footprint_front_m``,
+``footprint_rear_m``, ``half_width_m``) in the plan's heading xi, not the CoM with a disc: at
+xi = 0.3 rad the front corner is l_f sin(0.3) = 0.35 m further out than the CoM-disc model saw
+(the closed loop counts a violation on these corners). ``TRACK_MARGIN_M`` (5 cm) covers the path
+between nodes.
+
+Solve-time budget. Each replan has ``max_solve_time_s`` (0.08 s, below the 0.1 s period): the
+first IPOPT call stops there (``max_wall_time``), a re-linearisation pass gets 40 % of it and
+starts only while that much is left. A call stopped by the time or iteration limit returns its
+iterate when that satisfies the dynamics and hard bounds within 1e-3 (soft constraints have
+slacks): a drivable if suboptimal plan, counted in ``stats['truncated']``; otherwise the shifted
+previous plan (a failure). A solve with no previous plan (first, or after reset()) has nothing to
+fall back on and continues for up to ``first_solve_time_s``. Before the budget 1-2 % of the
+replans took 0.1-2.5 s in laps without any obstacle (bench/bench_drive.py), so the clearance term
+is not their cause; they came with plans that had run into unviable corner entries (IPOPT
+iterating on a problem with no track-feasible point), which the viability bound removes.
 
 Warm start: the previous solution is shifted by the time elapsed, found by locating the current s
 on the previous plan (the planner is told no clock), and the tail is extended at constant speed.

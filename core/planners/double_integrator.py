@@ -21,6 +21,18 @@ Constraints on each interval k (v = v_x at the interval's start, the paper's v_x
 (a_x / alpha)^2 + (a_y / beta)^2 <= 1,  a_X^min(v) <= a_x <= a_X^max(v),  A [a_x a_y a_psi] <= b;
 |v_y| <= 0.2 v_x at the nodes (soft: beyond it the paper finds no extra acceleration and lost
 controllability) and v_x >= ``vx_min_mps``.
+
+Consistency with the car (documented choices):
+- ``straight_braking_mps2`` (default: ``core._tracking.braking_capability(vehicle)``, 7.3 m/s^2
+  for the berline, front brakes torque-limited at 2 x 1500 N m with a 5 % margin) bounds a_x
+  from below. The envelope's a_X^min = -9.3 m/s^2 is reached only with steering (REFERENCE);
+  a plan braking at 9.3 in a straight line asks 25 % more than the car has.
+- ``approximation_margin`` (default 0.95) scales alpha, beta, a_X^min, a_X^max and b: the
+  approximation's beta = 9.0 m/s^2 is the union over initial side-slip angles, while the plant
+  holds ~8.7 m/s^2 in a steady turn and its tracking controller needs some grip to correct.
+  1.0 gives the paper's constants unchanged.
+- The viability profile (see ``_common``) uses a_lat = margin * beta, braking =
+  min(margin alpha, -margin a_X^min(v_mid), straight_braking) and a_X^max(v) * margin.
 """
 
 from __future__ import annotations

@@ -13,7 +13,10 @@ heading error); control u = (a, delta) (m/s^2 along the velocity, front steering
 
 Bounds (documented choices, as usual in the literature):
 - a in [a_min, a_max]: a_max = drive torque limit 2 T_f,max / (r_w M) capped at g (about 4.4 m/s^2
-  for the berline, the paper's a_X^max(0) = 4.3), a_min = -g (friction-limited braking on mu = 1).
+  for the berline, the paper's a_X^max(0) = 4.3), a_min = -min(mu g, straight-line braking of the
+  car) (``core._tracking.braking_capability``: 7.3 m/s^2 for the berline, front-brake limited).
+- The same viability bound v <= v_max(s) at every node as the 2DI planner (see ``_common``),
+  computed with this planner's own lateral bound (0.5 mu g), braking a_min and drive a_max.
 - |delta| <= vehicle.steer_max_rad (30 deg) and a steering-rate bound
   |delta_k - delta_{k-1}| <= ``steer_rate_max_radps`` * step (default 0.7 rad/s, a typical EPS rate).
 - |a_lat| = v^2 cos(beta) tan(delta) / L <= ``lateral_limit_g`` mu g, default 0.5 mu g. Without any lateral
