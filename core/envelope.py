@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._errors import ParameterError
+from ._parallel import batched_map
 from .model import V_STOP_MPS, check_speeds, initial_state, step, substeps_for_speed
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
@@ -150,8 +151,10 @@ def sampling_substeps(vehicle: VehicleParams, vx_mps: float, horizon_s: float, d
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled_sampler(vehicle: VehicleParams, substeps: int, dtype: str, batch: int, n_steps: int, dt_s: float):
-    """jit(vmap(scan)) for one compiled shape: (batch, 3) controls -> (batch, 3) accelerations."""
+def _row_sampler(vehicle: VehicleParams, substeps: int, dtype: str, n_steps: int, dt_s: float):
+    """Row-wise sampler for :func:`batched_map`: (controls (b, 3), state0 (b, 14), vx0 (b,), mu (b,))
+    -> (b, 3) accelerations. The condition travels as (broadcast) inputs rather than closed-over
+    constants, so one compiled program serves every (v_x0, v_y0, mu) of a vehicle."""
     jdtype = jnp.dtype(dtype)
     weights = quadratic_fit_weights(n_steps, dt_s)
     t = np.arange(n_steps + 1) * dt_s
@@ -175,8 +178,13 @@ def _compiled_sampler(vehicle: VehicleParams, substeps: int, dtype: str, batch: 
         (final, acc), _ = jax.lax.scan(body, (state0, jnp.zeros(3, jdtype)), xs)
         return 2.0 * acc
 
-    batched = jax.vmap(one, in_axes=(0, None, None, None))
-    return jax.jit(batched)
+    batched = jax.vmap(one)
+
+    def rows(inputs):
+        controls, state0, vx0, mu = inputs
+        return batched(controls, state0, vx0, mu)
+
+    return rows
 
 
 def choose_batch(n_samples: int) -> int:
@@ -231,30 +239,22 @@ def sample_envelope(
     n_steps = int(round(horizon_s / dt_s))
     substeps = sampling_substeps(vehicle, float(vx_mps), horizon_s, dt_s)
     batch = choose_batch(n_samples)
-    fn = _compiled_sampler(vehicle, substeps, dtype, batch, n_steps, float(dt_s))
+    fn = _row_sampler(vehicle, substeps, dtype, n_steps, float(dt_s))
 
     controls = draw_controls(vehicle, n_samples, seed).astype(dtype)
-    n_batches = -(-n_samples // batch)
-    padded = np.zeros((n_batches * batch, 3), dtype=dtype)
+    # Pad to a whole number of batches so that batched_map's chunks are exactly `batch` rows:
+    # few compiled shapes whatever n is. Each chunk is split over every device (core).
+    n_padded = -(-n_samples // batch) * batch
+    padded = np.zeros((n_padded, 3), dtype=dtype)
     padded[:n_samples] = controls
-    state0 = initial_state(vehicle, float(vx_mps), float(vy_mps), jnp.dtype(dtype))
-    vx0 = jnp.asarray(vx_mps, dtype)
-    mu_j = jnp.asarray(mu, dtype)
-    accel = np.empty((n_batches * batch, 3), dtype=np.float64)
-    # Dispatch is asynchronous: queue the next batch before reading the previous one back.
-    pending = None
-    for b in range(n_batches):
-        out = fn(jnp.asarray(padded[b * batch:(b + 1) * batch]), state0, vx0, mu_j)
-        if pending is not None:
-            pb, pout = pending
-            accel[pb * batch:(pb + 1) * batch] = np.asarray(pout)
-            if progress is not None:
-                progress(b / n_batches)
-        pending = (b, out)
-    pb, pout = pending
-    accel[pb * batch:(pb + 1) * batch] = np.asarray(pout)
-    if progress is not None:
-        progress(1.0)
+    state0 = np.asarray(initial_state(vehicle, float(vx_mps), float(vy_mps), jnp.dtype(dtype)))
+    inputs = (
+        padded,
+        np.broadcast_to(state0, (n_padded, state0.shape[0])),
+        np.full(n_padded, vx_mps, dtype=dtype),
+        np.full(n_padded, mu, dtype=dtype),
+    )
+    accel = np.asarray(batched_map(fn, inputs, batch_size=batch, progress=progress), dtype=np.float64)
     accel = accel[:n_samples]
     if not np.all(np.isfinite(accel)):
         raise RuntimeError("non-finite acceleration in the envelope sampler: please report this as a bug")
