@@ -10,8 +10,9 @@ Loop (per replanning period T = 1 / replan_hz, 0.1 s by default):
    ceil(c / T) periods, the late plan takes over at t_k + ceil(c/T) T (it was computed from the
    state at t_k, and the arc-length tracking below picks it up where the car actually is), and the
    next solve starts then. ``wait_for_planner=True`` applies every plan at once (the simulation
-   waits) while still counting the misses: tests use it so that physical outcomes do not depend on
-   the load of a shared CPU.
+   waits) while still counting the misses, and lifts the planner's own solve-time budget
+   (``max_solve_time_s``, 0.08 s by default) for planners built here: tests use it so that
+   physical outcomes do not depend on the load of a shared CPU.
 3. The plan (Frenet nodes every step_s) becomes a dense Cartesian reference: s(t), n(t) by cubic
    Hermite interpolation with the plan's own s_dot, n_dot at the nodes, then
    ``track.from_frenet`` every 10 ms; speed linear between nodes, longitudinal acceleration
@@ -226,7 +227,12 @@ def drive(
     if isinstance(planner, str):
         from .planners import make_planner
 
-        planner_obj = make_planner(planner, track, vehicle, approximation=approximation, **(planner_options or {}))
+        options = dict(planner_options or {})
+        if wait_for_planner:
+            # the simulation waits for each plan: no real-time budget inside the planner either,
+            # so that physical outcomes do not depend on the load of the CPU
+            options.setdefault("max_solve_time_s", 30.0)
+        planner_obj = make_planner(planner, track, vehicle, approximation=approximation, **options)
     elif hasattr(planner, "plan"):
         planner_obj = planner
     else:

@@ -23,6 +23,8 @@ from nearlimits.core.track import parse_tum_csv
 from nearlimits.server.io import load_track
 
 APPROX = paper_approximation()
+UNTIMED = {"max_solve_time_s": 30.0}
+"""Planners here get no real-time budget: what a plan is must not depend on the load of a shared CPU."""
 
 
 def circle_track(radius: float, width: float = 5.0):
@@ -59,7 +61,7 @@ def test_2di_cannot_corner_faster_than_its_envelope(v0):
     the ellipse (largest semi-axis 9.4 m/s^2)."""
     R = 60.0
     track = circle_track(R)
-    planner = DoubleIntegratorPlanner(track)
+    planner = DoubleIntegratorPlanner(track, **UNTIMED)
     plan = planner.plan(PlannerState(10.0, 0.0, 0.0, v0, 0.0, v0 / R))
     assert plan.success, plan.status
     acc = ground_acceleration(track, plan)
@@ -80,7 +82,7 @@ def test_2di_cannot_corner_faster_than_its_envelope(v0):
 
 def test_2di_lateral_velocity_stays_within_the_controllability_bound():
     track = circle_track(80.0)
-    plan = DoubleIntegratorPlanner(track).plan(PlannerState(0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / 80.0))
+    plan = DoubleIntegratorPlanner(track, **UNTIMED).plan(PlannerState(0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / 80.0))
     assert plan.success
     assert np.all(np.abs(plan.vy_mps[2:]) <= 0.2 * plan.vx_mps[2:] + 1e-3)
 
@@ -89,7 +91,7 @@ def test_kinematic_respects_steering_and_rate_bounds():
     # a 30 m circle needs atan(L / R) = 5.6 deg of steering; allow only 5 deg: the bound must bind
     track = circle_track(30.0, width=6.0)
     vehicle = berline().replace(steer_max_rad=math.radians(5.0))
-    planner = KinematicBicyclePlanner(track, vehicle, steer_rate_max_radps=0.5)
+    planner = KinematicBicyclePlanner(track, vehicle, steer_rate_max_radps=0.5, **UNTIMED)
     plan = planner.plan(PlannerState(0.0, 0.0, 0.0, 8.0, 0.0, 8.0 / 30.0))
     assert plan.success, plan.status
     delta = planner.last_controls[:, 1]
@@ -109,7 +111,7 @@ def test_kinematic_respects_steering_and_rate_bounds():
 
 @pytest.mark.parametrize("name", ["2di", "kinematic"])
 def test_plans_stay_inside_the_track_on_a_curvy_segment(spielberg, name):
-    planner = make_planner(name, spielberg, berline())
+    planner = make_planner(name, spielberg, berline(), **UNTIMED)
     half_width = planner.options.half_width_m
     state = PlannerState(1300.0, 0.0, 0.0, 20.0, 0.0, 0.0)  # into Spielberg's tightest corner
     for _ in range(20):
@@ -124,7 +126,7 @@ def test_plans_stay_inside_the_track_on_a_curvy_segment(spielberg, name):
 
 @pytest.mark.parametrize("name", ["2di", "kinematic"])
 def test_obstacle_on_the_centreline_is_avoided(spielberg, name):
-    planner = make_planner(name, spielberg, berline())
+    planner = make_planner(name, spielberg, berline(), **UNTIMED)
     ob = Obstacle(s_m=160.0, n_m=0.0, radius_m=1.0)
     state = PlannerState(100.0, 0.0, 0.0, 20.0, 0.0, 0.0)
     closest = np.inf
@@ -144,11 +146,11 @@ def test_obstacle_on_the_centreline_is_avoided(spielberg, name):
 
 
 def test_solver_failure_returns_the_shifted_plan_and_is_counted(spielberg):
-    good = make_planner("2di", spielberg)
+    good = make_planner("2di", spielberg, **UNTIMED)
     state = PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0)
     first = good.plan(state)
     assert first.success
-    starved = make_planner("2di", spielberg, max_iter=0)
+    starved = make_planner("2di", spielberg, max_iter=0, **UNTIMED)
     failed = starved.plan(state)  # no previous plan: the constant-speed guess, flagged
     assert not failed.success and starved.n_failures == 1
     assert np.all(np.isfinite(failed.s_m)) and failed.s_m[0] == pytest.approx(state.s_m)
@@ -163,8 +165,8 @@ def test_solver_failure_returns_the_shifted_plan_and_is_counted(spielberg):
 
 def test_warm_start_needs_fewer_iterations(spielberg):
     """Iteration counts (not time) over a few replans: shifted warm start against cold starts."""
-    warm = make_planner("2di", spielberg)
-    cold = make_planner("2di", spielberg)
+    warm = make_planner("2di", spielberg, **UNTIMED)
+    cold = make_planner("2di", spielberg, **UNTIMED)
     state = PlannerState(500.0, 0.0, 0.0, 30.0, 0.0, 0.0)
     plan = warm.plan(state)
     warm_iters, cold_iters = 0, 0
@@ -180,7 +182,7 @@ def test_warm_start_needs_fewer_iterations(spielberg):
 
 
 def test_second_lap_s_is_continuous(spielberg):
-    planner = make_planner("2di", spielberg)
+    planner = make_planner("2di", spielberg, **UNTIMED)
     L = spielberg.length_m
     a = planner.plan(PlannerState(200.0, 0.0, 0.0, 25.0, 0.0, 0.0))
     planner.reset()
@@ -198,7 +200,7 @@ def test_make_planner_rejects_unknown_names(spielberg):
 
 def test_obstacle_across_the_start_line_is_seen(spielberg):
     """An obstacle just after s = 0 is ahead of a car just before the line (periodic s)."""
-    planner = make_planner("2di", spielberg)
+    planner = make_planner("2di", spielberg, **UNTIMED)
     L = spielberg.length_m
     ob = Obstacle(s_m=25.0, n_m=0.0, radius_m=1.0)
     plan = planner.plan(PlannerState(L - 20.0, 0.0, 0.0, 15.0, 0.0, 0.0), (ob,))
@@ -215,7 +217,7 @@ def test_plans_stay_on_the_track_braking_into_spielberg_turn_1(spielberg):
     plan keeps the car's footprint inside the track (the old planner, with a speed bound at its last
     node only and the envelope's 9.3 m/s^2 braking, ran its plans past the outside edge here)."""
     car = berline()
-    planner = make_planner("2di", spielberg, car)
+    planner = make_planner("2di", spielberg, car, **UNTIMED)
     o = planner.options
     state = PlannerState(387.5, -4.27, 0.0, 32.1, 0.0, 0.0)
     for _ in range(14):
@@ -244,7 +246,7 @@ def test_viability_profile_can_brake_for_every_corner(spielberg, name):
     from nearlimits.core._tracking import braking_capability
 
     car = berline()
-    planner = make_planner(name, spielberg, car)
+    planner = make_planner(name, spielberg, car, **UNTIMED)
     v = planner.viable_speed(spielberg.s_m)
     a_lat = planner.viability_limits["lateral_mps2"]
     kappa = np.abs(spielberg.kappa_1pm)
