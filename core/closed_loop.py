@@ -238,6 +238,10 @@ def drive(
     else:
         raise ParameterError("planner", f"must be '2di', 'kinematic' or a Planner, got {planner!r}")
     planner_name = getattr(planner_obj, "name", type(planner_obj).__name__)
+    if hasattr(planner_obj, "prepare"):
+        # build the NLP variants these obstacles need before the clock runs (0.2-0.5 s each: built
+        # on first need inside the loop, it was a missed deadline when the first obstacle came near)
+        planner_obj.prepare(tuple(obstacles))
 
     import jax.numpy as jnp
 
