@@ -51,9 +51,11 @@ def test_health_and_landing_over_http(base_url):
 
 @needs("nearlimits.core.envelope")
 def test_client_that_disconnects_leaves_no_work_running(base_url):
-    # The first request compiles the sampler (seconds); the client gives up after 1 s and closes
-    # the connection, and the work stops at its next batch instead of finishing.
-    body = {"vx": 20.0, "samples": 4096, "seed": 11, "include_points": False}
+    # A vehicle no other test uses, so the request must compile its own sampler (seconds, whatever
+    # ran before in this process) and then sample 6 batches; the client gives up after 1 s and
+    # closes the connection, and the work stops at its next batch instead of finishing.
+    body = {"vx": 20.0, "samples": 24576, "seed": 11, "include_points": False,
+            "vehicle": {"name": "disconnect-test", "mass_kg": 1777.0}}
     with pytest.raises(httpx.ReadTimeout):
         httpx.post(base_url + "/api/envelope", json=body, timeout=httpx.Timeout(5.0, read=1.0))
     deadline = time.monotonic() + 90
