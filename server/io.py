@@ -119,7 +119,11 @@ def load_track(path: str | os.PathLike | None = None):
 
 
 def load_obstacles(path: str | os.PathLike):
-    """Static obstacles from a JSON list of {"s_m", "n_m", "radius_m"} objects."""
+    """Static obstacles from JSON: {"obstacles": [{"s_m", "n_m", "radius_m", "name"?}, ...]} or the bare list.
+
+    s_m: arc length of the centre along the centreline (m), n_m: lateral offset (m, left
+    positive), radius_m in (0, 20] m; "name" is an optional label. Unknown keys are errors.
+    """
     from nearlimits.core.planners.base import Obstacle
 
     data = read_json(path, "obstacles")
@@ -127,15 +131,17 @@ def load_obstacles(path: str | os.PathLike):
         data = data["obstacles"]
     if not isinstance(data, list):
         raise ParameterError(f"{path}: obstacles", 'must be a JSON list of {"s_m", "n_m", "radius_m"} objects')
+    required = {"s_m", "n_m", "radius_m"}
     out = []
     for i, item in enumerate(data):
-        if not isinstance(item, dict):
-            raise ParameterError(f"{path}: obstacles[{i}]", 'must be an object {"s_m", "n_m", "radius_m"}')
+        if not isinstance(item, dict) or set(item) - required - {"name"} or not required <= set(item):
+            raise ParameterError(f"{path}: obstacles[{i}]", 'must be an object {"s_m", "n_m", "radius_m"} (m) with an optional "name"')
         vals = {}
-        for key, lo, hi in (("s_m", -1e6, 1e6), ("n_m", -100.0, 100.0), ("radius_m", 0.01, 50.0)):
+        for key, lo, hi in (("s_m", -1e6, 1e6), ("n_m", -100.0, 100.0), ("radius_m", 0.0, 20.0)):
             v = item.get(key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-                raise ParameterError(f"{path}: obstacles[{i}].{key}", f"must be a number in [{lo:g}, {hi:g}] m, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi or (key == "radius_m" and v == 0.0):
+                bounds = "(0, 20]" if key == "radius_m" else f"[{lo:g}, {hi:g}]"
+                raise ParameterError(f"{path}: obstacles[{i}].{key}", f"must be a number in {bounds} m, got {v!r}")
             vals[key] = float(v)
         out.append(Obstacle(**vals))
     return tuple(out)

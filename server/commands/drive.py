@@ -10,58 +10,9 @@ from typing import Optional
 
 import typer
 
+from nearlimits.server.io import load_obstacles, load_track
+
 PLANNERS = ("2di", "kinematic")
-
-
-def load_track_file(path: str | Path | None):
-    """The track in a TUM CSV file, or the default circuit (Spielberg) when None."""
-    try:
-        from nearlimits.server.io import load_track  # written by the tracks' owner
-    except ImportError:
-        load_track = None
-    if load_track is not None:
-        return load_track(path)
-    from nearlimits.core import NearLimitsError
-    from nearlimits.core.track import parse_tum_csv
-    from nearlimits.server.io import data_path
-
-    p = Path(path) if path is not None else data_path("tracks", "Spielberg.csv")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise NearLimitsError(f"track file {str(p)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise NearLimitsError(f"track file {str(p)!r} cannot be read: {exc}") from None
-    return parse_tum_csv(text, name=p.stem)
-
-
-def load_obstacles(path: str | Path):
-    """Obstacles from JSON: {"obstacles": [{"s_m", "n_m", "radius_m"}, ...]} or the bare list.
-
-    s_m: arc length along the centreline (m), n_m: left offset (m), radius_m in (0, 20] m.
-    """
-    from nearlimits.core import ParameterError
-    from nearlimits.core.planners import Obstacle
-    from nearlimits.server.io import read_json
-
-    data = read_json(path, "obstacles")
-    items = data.get("obstacles") if isinstance(data, dict) else data
-    if not isinstance(items, list):
-        raise ParameterError(f"{path}: obstacles", "must be a list of {s_m, n_m, radius_m} objects")
-    out = []
-    for i, item in enumerate(items):
-        if not isinstance(item, dict) or set(item) - {"s_m", "n_m", "radius_m", "name"} or not {"s_m", "n_m", "radius_m"} <= set(item):
-            raise ParameterError(f"{path}: obstacles[{i}]", "must be an object with s_m, n_m, radius_m (m) and an optional name")
-        vals = []
-        for key in ("s_m", "n_m", "radius_m"):
-            v = item[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(f"{path}: obstacles[{i}].{key}", f"must be a finite number, got {v!r}")
-            vals.append(float(v))
-        if not 0.0 < vals[2] <= 20.0:
-            raise ParameterError(f"{path}: obstacles[{i}].radius_m", f"must be in (0, 20] m, got {vals[2]:g}")
-        out.append(Obstacle(*vals))
-    return tuple(out)
 
 
 def default_obstacles(track, count: int = 3):
@@ -178,7 +129,7 @@ def register(app: typer.Typer) -> None:
         _check_planner(planner)
         _check_laps(laps)
         car = load_vehicle(vehicle)
-        trk = load_track_file(track)
+        trk = load_track(track)
         obs = load_obstacles(obstacles) if obstacles is not None else ()
         approx = load_approximation(approximation) if approximation is not None else None
         replay_path = replay if replay is not None else out.with_name(out.stem + ".replay.json")
@@ -215,7 +166,7 @@ def register(app: typer.Typer) -> None:
         _check_laps(laps)
         if segment_m is not None and not (math.isfinite(segment_m) and segment_m >= 50.0):
             raise ParameterError("segment-m", f"must be at least 50 m, got {segment_m}")
-        trk = load_track_file(track)
+        trk = load_track(track)
         obs = load_obstacles(obstacles) if obstacles is not None else None
         approx = load_approximation(approximation) if approximation is not None else None
         result = run_compare(trk, out, laps=laps, segment_m=segment_m, obstacles=obs, approximation=approx,
