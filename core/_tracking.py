@@ -11,11 +11,13 @@ Design (a vehicle-control engineer's textbook controller, every gain documented 
   reference polyline; path heading, curvature, planned speed and planned longitudinal acceleration
   are read at that point. The plan is replanned every 0.1 s from the measured state, so along-track
   lag never accumulates, and a car slightly behind its plan does not chase a time-indexed point.
-- **Steering** = kinematic + understeer feedforward, ``delta_ff = (L + K_us v^2) kappa`` with the
-  linear understeer gradient ``K_us = M/L (l_r/C_f - l_f/C_r)`` computed from the tire's cornering
-  stiffness at the static loads, plus state feedback on the lateral error ``e`` (left positive) and
-  the heading error ``e_psi = psi + beta_ss - psi_path``, where beta_ss is the side-slip the linear
-  car holds on that path (so a steady turn needs no heading correction), not the measured one: a
+- **Steering** = steady-state feedforward ``delta_ff = L kappa + alpha_f(a_y) - alpha_r(a_y)``,
+  a_y = v^2 kappa, with each axle's slip angle read from the tire's nonlinear force curve at the
+  static loads (:func:`axle_slip_tables`; the linear car, ``(L + K_us v^2) kappa`` with
+  ``K_us = M/L (l_r/C_f - l_f/C_r)``, with ``nonlinear_slip=False``; the linear values are 35 %
+  short near the limit and the plant fell 1.7 m/s^2 short of planned limit turns), plus state feedback on the lateral error ``e`` (left positive) and
+  the heading error ``e_psi = psi + beta_ss - psi_path``, where beta_ss = l_r kappa - alpha_r is
+  the side-slip the car holds on that path in a steady turn (so a steady turn needs no heading correction), not the measured one: a
   course-angle error is blind to a spin (the nose rotates while the velocity keeps its
   direction), a heading error counter-steers it. The
   gains place the poles of the kinematic lateral-error dynamics ``e'' = v^2/(L + K_us v^2) delta``
@@ -27,7 +29,7 @@ Design (a vehicle-control engineer's textbook controller, every gain documented 
   in the ratio of their torque limits; braking is split by the dynamic axle loads (electronic brake
   force distribution), each axle capped by what its tires can still transmit beside the lateral
   force they carry (friction circle with a 0.9 margin), the unrealisable remainder moved to the
-  other axle. A wheel-slip limiter (ABS/traction control) scales an axle's torque down when its
+  other axle; drive gets only what is left inside 0.85 of the circle (lateral grip first). A wheel-slip limiter (ABS/traction control) scales an axle's torque down when its
   worst wheel's slip ratio exceeds ``slip_soft`` (to zero at ``slip_hard``).
 - Everything is clipped to the vehicle's control box (``control_lower``/``control_upper``).
 
@@ -61,9 +63,11 @@ class TrackingGains:
     at speed), above the 10 Hz replanning's correction rate (a new plan every 0.1 s)."""
     zeta: float = 0.9
     """Damping ratio of the lateral-error loop (little overshoot on a corner exit)."""
-    integral_rate_1ps: float = 0.6
+    integral_rate_1ps: float = 0.3
     """Integral action as a fraction of the lateral gain per second: the integral's steer grows by
-    k_e * integral_rate * e per second (its corner frequency, 0.6 rad/s, sits well below omega_n = 1.6 rad/s)."""
+    k_e * integral_rate * e per second (its corner frequency, 0.3 rad/s, sits well below omega_n =
+    1.6 rad/s). With the nonlinear slip feedforward there is little offset left to remove, and 0.6
+    wound up during the entry transient of a 0.6 g circle and overshot (0.24 m, 7 s period)."""
     integral_limit_mps2: float = 0.8
     """Clamp on the integral's steer contribution, as the lateral acceleration it would command
     (steer = (L + K_us v^2) a / v^2), m/s^2 (anti-windup, speed independent in its effect)."""
@@ -96,6 +100,12 @@ class TrackingGains:
     """Side-slip angle where the rear brakes start to come off, rad (2.3 deg)."""
     beta_hard_rad: float = 0.08
     """Side-slip angle where the rear brakes are fully off, rad (4.6 deg)."""
+    drive_friction_share: float = 0.85
+    """Drive force on an axle is limited to what is left inside this share of its friction circle
+    beside the lateral force the turn needs (lateral grip first; braking keeps the full circle)."""
+    nonlinear_slip: bool = True
+    """Steering feedforward and model side-slip from the tire's nonlinear steady-state slip angles
+    (:func:`axle_slip_tables`); False: the linear car (understeer gradient, cornering stiffness)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -184,6 +194,40 @@ def understeer_gradient(vehicle: VehicleParams) -> float:
     return vehicle.mass_kg / vehicle.wheelbase_m * (vehicle.lr_m / cf - vehicle.lf_m / cr)
 
 
+SLIP_TABLE_POINTS = 48
+"""Points of the steady-state slip-angle tables (see :func:`axle_slip_tables`)."""
+
+
+@functools.lru_cache(maxsize=16)
+def axle_slip_tables(vehicle: VehicleParams) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """Steady-state slip angles of each axle against the lateral acceleration, from the tire curve.
+
+    Returns (a_y grid m/s^2, front slip rad, rear slip rad): in a steady turn at lateral
+    acceleration a_y the front axle carries M a_y l_r / L and the rear M a_y l_f / L; each slip is
+    the inverse of the axle's pure-lateral force curve (two tires at the static loads) up to 99 %
+    of the weaker axle's peak, the value there beyond it. At small a_y this is the linear car
+    (alpha = M a_y l / (L C)); near the limit the slip grows much faster (the berline's rear axle
+    needs 0.11 rad at 8.3 m/s^2 where the linear model says 0.07), which the steering feedforward
+    (delta = L kappa + alpha_f - alpha_r) and the model side-slip (beta = l_r kappa - alpha_r) of
+    :func:`control_law` need: with the linear values the heading feedback held the car's nose
+    out of a limit turn and the plant delivered 6.6 of the 8.4 m/s^2 planned (Spielberg
+    s = 2770 m).
+    """
+    fzf, _, fzr, _ = vehicle.static_wheel_loads_n
+    alpha = np.linspace(0.0, np.radians(20.0), 401)
+    m, L = vehicle.mass_kg, vehicle.wheelbase_m
+    ay_axle = []
+    for fz, lever in ((fzf, vehicle.lr_m), (fzr, vehicle.lf_m)):
+        _, fy = magic_formula_forces(jnp.zeros_like(alpha), jnp.asarray(alpha), jnp.full_like(alpha, fz), 1.0, vehicle.tire)
+        ay = 2.0 * np.abs(np.asarray(fy)) * L / (m * lever)  # a_y this axle supports at each slip
+        peak = int(np.argmax(ay))
+        ay_axle.append((np.maximum.accumulate(ay[:peak + 1]), alpha[:peak + 1]))
+    ay_top = 0.99 * min(a[0][-1] for a in ay_axle)
+    grid = np.linspace(0.0, ay_top, SLIP_TABLE_POINTS)
+    tables = [np.interp(grid, a, al) for a, al in ay_axle]
+    return tuple(map(float, grid)), tuple(map(float, tables[0])), tuple(map(float, tables[1]))
+
+
 def _project(ref, x, y):
     """Closest point of the reference polyline to (x, y): (index k, fraction lam) on segment k..k+1."""
     rx, ry = ref[0], ref[1]
@@ -199,11 +243,13 @@ def _project(ref, x, y):
 
 
 def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state, ref, integral, mu_dt,
-                ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0, k_beta: float = 0.0):
+                ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0, k_beta: float = 0.0, slip_tables=None):
     """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
 
     ``mu_dt`` = controller period dt (s) for the integral; ``ref_dt_s`` the time spacing of the
-    reference samples (s), used for the feedforward's preview.
+    reference samples (s), used for the feedforward's preview. ``slip_tables``: the output of
+    :func:`axle_slip_tables` (nonlinear steady-state slips); None uses the linear car
+    (``k_us``, ``k_beta``).
     """
     x, y, psi = state[IX], state[IY], state[IPSI]
     vx, vy, r = state[IVX], state[IVY], state[IYAW]
@@ -218,7 +264,13 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     # Heading error against the path tangent, corrected by the side-slip a linear car holds on this
     # path (beta_ss = l_r kappa - M l_f v^2 kappa / (L C_r)). Using the measured side-slip instead
     # (the course angle) makes the loop blind to a spin: the nose rotates while the course stays.
-    beta_ss = vehicle.lr_m * kappa - k_beta * vx * vx * kappa
+    if slip_tables is None:
+        alpha_r = k_beta * vx * vx * kappa
+    else:
+        grid, slip_f, slip_r = (jnp.asarray(t) for t in slip_tables)
+        ay_here = vx * vx * kappa
+        alpha_r = jnp.sign(ay_here) * jnp.interp(jnp.abs(ay_here), grid, slip_r)
+    beta_ss = vehicle.lr_m * kappa - alpha_r
     beta_meas = jnp.arctan2(vy, jnp.maximum(vx, 0.1))
     w = gains.measured_slip_weight
     beta_used = w * beta_meas + (1.0 - w) * beta_ss
@@ -234,7 +286,12 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     # The clamp is a lateral acceleration (a fixed steer angle would be a large a_y at speed).
     i_lim = eff_len * gains.integral_limit_mps2 / (v * v)
     integral = jnp.clip(integral - gains.integral_rate_1ps * k_e * e * mu_dt, -i_lim, i_lim)
-    delta_ff = eff_len * kappa_ff
+    if slip_tables is None:
+        delta_ff = eff_len * kappa_ff
+    else:
+        ay_ff = vx * vx * kappa_ff
+        mag = jnp.abs(ay_ff)
+        delta_ff = L * kappa_ff + jnp.sign(ay_ff) * (jnp.interp(mag, grid, slip_f) - jnp.interp(mag, grid, slip_r))
     delta = delta_ff - k_e * e - k_chi * e_chi + integral - gains.yaw_damping_s * (r - vx * kappa)
     delta = jnp.clip(delta, -vehicle.steer_max_rad, vehicle.steer_max_rad)
 
@@ -264,13 +321,19 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     mu_e = gains.friction_estimate
     cap_f = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzf) ** 2 - fyf**2, 0.0))
     cap_r = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzr) ** 2 - fyr**2, 0.0))
+    # Drive (not braking) gets only what is left inside a smaller circle: lateral grip first. At the
+    # full circle the front-driven berline pulled 1.9 m/s^2 out of a limit turn and its lateral
+    # acceleration fell 1 m/s^2 short of the plan, taking it off the track at the exit.
+    k_d = gains.drive_friction_share
+    drive_cap_f = jnp.sqrt(jnp.maximum((k_d * mu_e * fzf) ** 2 - fyf**2, 0.0))
+    drive_cap_r = jnp.sqrt(jnp.maximum((k_d * mu_e * fzr) ** 2 - fyr**2, 0.0))
     # The actuators' own limits (two wheels per axle) bound what an axle can take, so a front brake
     # at its torque limit hands the rest to the rear (up to the rear's friction cap).
     drive_now = f_total >= 0.0
     lim_f = 2.0 * jnp.where(drive_now, vehicle.torque_front_max_nm, -vehicle.torque_front_min_nm) / rw
     lim_r = 2.0 * jnp.where(drive_now, vehicle.torque_rear_max_nm, -vehicle.torque_rear_min_nm) / rw
-    cap_f = jnp.minimum(cap_f, lim_f)
-    cap_r = jnp.minimum(cap_r, lim_r)
+    cap_f = jnp.minimum(jnp.where(drive_now, jnp.minimum(cap_f, drive_cap_f), cap_f), lim_f)
+    cap_r = jnp.minimum(jnp.where(drive_now, jnp.minimum(cap_r, drive_cap_r), cap_r), lim_r)
 
     # Drive: split by the axles' torque limits (front-wheel drive: all front).
     tmax_f, tmax_r = vehicle.torque_front_max_nm, vehicle.torque_rear_max_nm
@@ -329,6 +392,7 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
                n_steps: int, dt_s: float = 1e-3, ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0):
     with jax.ensure_compile_time_eval():  # a constant of the vehicle, not traced
         k_beta = side_slip_gradient(vehicle)
+        slip_tables = axle_slip_tables(vehicle) if gains.nonlinear_slip else None
     """Integrate the plant n_steps of dt_s (s) with the controller in the loop (both at dt_s).
 
     Returns (final state, final integral, states (n_steps, 14) after each step, controls
@@ -340,7 +404,8 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
 
     def body(carry, _):
         s, integ = carry
-        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta)
+        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta,
+                                      slip_tables)
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]
         ay = d[IVY] + s[IYAW] * s[IVX]
@@ -352,4 +417,4 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
 
 
 __all__ = ["TrackingGains", "Reference", "reference_from_samples", "understeer_gradient", "braking_capability",
-           "axle_cornering_stiffness", "control_law", "run_period", "LOG_FIELDS", "REF_FIELDS"]
+           "axle_cornering_stiffness", "axle_slip_tables", "control_law", "run_period", "LOG_FIELDS", "REF_FIELDS"]

@@ -56,9 +56,9 @@ def circle_run():
 
 def test_circle_lateral_error_is_small(circle_run):
     # Bound: 0.2 m is a fifth of the 0.91 m the planner keeps between the CoM and a track edge and
-    # below the paper's 0.25 m RMS. The linear side-slip and understeer models are off at 0.6 g
-    # (the car starts ~0.3 m outside), which the integral removes within a few seconds: the
-    # last 3 s of 10 s must be inside the bound.
+    # below the paper's 0.25 m RMS. The car starts with no side-slip and ends up ~0.35 m outside
+    # while it builds; the feedback and the integral remove that within a few seconds: the last
+    # 3 s of 10 s must be inside the bound.
     e, _ = circle_run
     settled = e[-3000:]
     assert np.max(np.abs(settled)) < 0.2
