@@ -57,6 +57,7 @@ class ViewerApp:
         if self.moved:
             log.warning("viser port %d was taken; the 3D viewer listens on %d instead", self.requested_port, self.port)
         self.sessions: dict[int, dict[str, Any]] = {}
+        self._warmup: threading.Thread | None = None
         self._lock = threading.Lock()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
@@ -74,6 +75,7 @@ class ViewerApp:
 
         t = threading.Thread(target=run, name="nearlimits-warmup", daemon=True)
         t.start()
+        self._warmup = t
         return t
 
     def _connect(self, client) -> None:
@@ -122,4 +124,8 @@ class ViewerApp:
         for s in sessions:
             s["envelope"].join(5.0)
             s["circuit"].join(2.0)
+        # An XLA compile cannot be interrupted, and the interpreter aborts ("exception not
+        # rethrown") if it exits while one runs in a daemon thread: let the warm-up finish.
+        if self._warmup is not None:
+            self._warmup.join(180.0)
         self.server.stop()
