@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 
-import pytest
 
 from nearlimits.server.app import create_app
 from nearlimits.server.settings import Settings
@@ -23,12 +21,6 @@ def make_settings(tmp_path, **overrides) -> Settings:
 
 def make_app(tmp_path, **overrides):
     return create_app(make_settings(tmp_path, **overrides))
-
-
-def needs(module: str):
-    """Skip (naming the module) while a core module another helper writes is missing."""
-    present = importlib.util.find_spec(module) is not None
-    return pytest.mark.skipif(not present, reason=f"{module} is not written yet (its route answers 501 meanwhile)")
 
 
 def field_errors(response) -> dict:

@@ -9,7 +9,7 @@ from fastapi.testclient import TestClient
 
 from nearlimits.core.approximation import paper_approximation
 
-from _api_client import SMALL, field_errors, make_app, needs
+from _api_client import SMALL, field_errors, make_app
 
 QUALITY = {"vx": 20.0, "samples": SMALL, "seed": 0}
 
@@ -27,7 +27,6 @@ def test_paper_constants_are_the_papers(client):
     assert p["ax_max"] == [4.3, -0.009]
 
 
-@needs("nearlimits.core.envelope")
 def test_paper_approximation_covers_most_samples_a_shrunken_one_does_not(client):
     paper = client.post("/api/approximation/quality", json=QUALITY)
     assert paper.status_code == 200, paper.text
@@ -65,7 +64,6 @@ def test_fit_bounds(client, body, field):
     assert r.status_code == 422 and field in field_errors(r)
 
 
-@needs("nearlimits.core.fitting")
 def test_fit_runs_as_a_job_and_a_queued_one_is_cancelled_before_it_starts(client):
     # Occupy both workers so that the fit waits in the queue (a real fit takes minutes).
     blockers = [client.post("/api/jobs/debug/sleep?seconds=30").json() for _ in range(2)]

@@ -11,9 +11,8 @@ from fastapi.testclient import TestClient
 
 from nearlimits.core import GRAVITY_MPS2, berline
 
-from _api_client import SMALL, field_errors, make_app, needs
+from _api_client import SMALL, field_errors, make_app
 
-pytestmark = needs("nearlimits.core.envelope")
 BASE = {"vx": 20.0, "samples": SMALL, "seed": 3}
 
 

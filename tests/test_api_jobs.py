@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 
 from nearlimits.server.jobs import Cancelled, ClientGone, JobManager, RequestPool
 
-from _api_client import field_errors, make_app, needs
+from _api_client import field_errors, make_app
 
 
 @pytest.fixture(scope="module")
@@ -103,13 +103,10 @@ def test_unknown_job_ids(client, path, status):
 ])
 def test_drive_request_bounds(client, body, status, field):
     r = client.post("/api/jobs/drive", json=body)
-    if r.status_code == 501:
-        pytest.skip("nearlimits.core.closed_loop is not written yet")
     assert r.status_code == status, r.text
     assert field in field_errors(r)
 
 
-@needs("nearlimits.core.closed_loop")
 def test_drive_job_runs_the_closed_loop_and_returns_metrics_and_replay(client, tmp_path_factory):
     r = client.post("/api/jobs/drive", json={"track": "spielberg", "planner": "2di", "distance_m": 20.0, "max_time_s": 3.0})
     assert r.status_code == 202, r.text
@@ -123,7 +120,6 @@ def test_drive_job_runs_the_closed_loop_and_returns_metrics_and_replay(client, t
     assert np.trapezoid(np.hypot(vx, replay["vy"]), t) == pytest.approx(m["distance_m"], rel=0.1)
 
 
-@needs("nearlimits.core.closed_loop")
 def test_compare_job_queues_and_cancels(client):
     blockers = [client.post("/api/jobs/debug/sleep?seconds=30").json() for _ in range(2)]
     try:

@@ -15,7 +15,7 @@ import httpx
 import pytest
 import uvicorn
 
-from _api_client import make_app, needs
+from _api_client import make_app
 
 
 def free_port() -> int:
@@ -49,7 +49,6 @@ def test_health_and_landing_over_http(base_url):
     assert "/viewer/" in httpx.get(base_url + "/").text
 
 
-@needs("nearlimits.core.envelope")
 def test_client_that_disconnects_leaves_no_work_running(base_url):
     # A vehicle no other test uses, so the request must compile its own sampler (seconds, whatever
     # ran before in this process) and then sample 6 batches; the client gives up after 1 s and
