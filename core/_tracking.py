@@ -306,7 +306,11 @@ def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state
     v_lat = jnp.sqrt(gains.lateral_capability_mps2 / jnp.maximum(jnp.abs(ref[3]), 1e-6))
     v_plan = jnp.minimum(ref[4], v_lat)
     v_reach = jnp.sqrt(v_plan**2 + 2.0 * brake_cap_mps2 * jnp.maximum(ahead, 0.0))
-    v_allow = jnp.min(jnp.where(ahead >= -0.5, v_reach, jnp.inf))
+    # Only points at least 1 m ahead: nearer ones (and those just behind) are the speed loop's job.
+    # With points from 0.5 m behind, a car a few cm/s above an accelerating plan's speed at the
+    # point it had just passed got full braking, then full drive the next period (bang-bang):
+    # the kinematic planner's car sat at 3.9 m/s for 400 s on Spielberg.
+    v_allow = jnp.min(jnp.where(ahead >= 1.0, v_reach, jnp.inf))
     v_target = jnp.minimum(v_ref, v_allow)
     a_cmd = ax_ref + gains.speed_gain_1ps * (v_target - vx)
     a_cmd = jnp.where(vx > v_allow, jnp.minimum(a_cmd, -brake_cap_mps2 - gains.speed_gain_1ps * (vx - v_allow)), a_cmd)
