@@ -23,15 +23,21 @@ def data_path(*parts: str) -> Path:
     return Path(str(resources.files("nearlimits").joinpath("data", *parts)))
 
 
-def read_json(path: str | os.PathLike, what: str) -> Any:
-    """Parse a JSON file, or raise NearLimitsError naming the file and the problem."""
+def read_text(path: str | os.PathLike, what: str) -> str:
+    """A UTF-8 text file's contents, or a NearLimitsError naming the file and the problem."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        return p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise NearLimitsError(f"{what} file {str(p)!r} does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise NearLimitsError(f"{what} file {str(p)!r} cannot be read: {exc}") from None
+
+
+def read_json(path: str | os.PathLike, what: str) -> Any:
+    """Parse a JSON file, or raise NearLimitsError naming the file and the problem."""
+    p = Path(path)
+    text = read_text(p, what)
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -109,13 +115,7 @@ def load_track(path: str | os.PathLike | None = None):
     p = Path(path)
     if not p.exists() and not str(path).endswith(".csv") and data_path("tracks", f"{path}.csv").exists():
         p = data_path("tracks", f"{path}.csv")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise NearLimitsError(f"track file {str(p)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise NearLimitsError(f"track file {str(p)!r} cannot be read: {exc}") from None
-    return parse_tum_csv(text, name=p.stem)
+    return parse_tum_csv(read_text(p, "track"), name=p.stem)
 
 
 def load_obstacles(path: str | os.PathLike):
