@@ -19,6 +19,16 @@ _COLOURS = {"2di": "#d62728", "kinematic": "#1f77b4"}
 _LABELS = {"2di": "proposed (constrained double integrator)", "kinematic": "kinematic bicycle"}
 
 
+
+def _save(fig, path: str | Path) -> Path:
+    """Write a figure as PNG (creating the folder) and free it."""
+    fig.tight_layout()
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p)
+    plt.close(fig)
+    return p
+
 def speed_figure(runs: Mapping[str, Mapping], path: str | Path, title: str = "") -> Path:
     """Fig. 8: plant speed against distance for each planner, with the 1 g curve speed sqrt(g/|kappa|).
 
@@ -51,12 +61,7 @@ def speed_figure(runs: Mapping[str, Mapping], path: str | Path, title: str = "")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(title or "Fig. 8: achieved speed, both planners", fontsize=10)
-    fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p)
-    plt.close(fig)
-    return p
+    return _save(fig, path)
 
 
 def compute_time_figure(runs: Mapping[str, Mapping], path: str | Path, deadline_ms: float = 100.0,
@@ -85,12 +90,7 @@ def compute_time_figure(runs: Mapping[str, Mapping], path: str | Path, deadline_
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title or "Fig. 9: MPC compute time with obstacles", fontsize=10)
-    fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p)
-    plt.close(fig)
-    return p
+    return _save(fig, path)
 
 
 def table1_markdown(rows: Sequence[Mapping]) -> str:

@@ -10,8 +10,7 @@ from nearlimits.core.approximation import paper_approximation
 from .. import compute, schemas
 from ..app import state
 from ..cache import request_key
-from ..jobs import ClientGone
-from .envelope import check_limits
+from .envelope import cached_request, check_limits
 
 router = APIRouter(prefix="/api/approximation", tags=["approximation"])
 
@@ -43,12 +42,8 @@ async def quality(req: schemas.QualityRequest, request: Request):
     approx = compute.resolve_approximation(req.approximation)
     key = request_key("quality", {**req.model_dump(exclude={"vehicle", "approximation"}), "vehicle": vehicle.to_dict(),
                                   "approximation": approx.to_dict()})
-    result = st.cache.get(key)
-    cached = result is not None
-    if result is None:
-        try:
-            result = await st.requests.run(lambda ctx: compute.quality(req, ctx), request.is_disconnected)
-        except ClientGone:
-            return Response(status_code=499)
-        st.cache.put(key, result)
+    outcome = await cached_request(st, key, lambda ctx: compute.quality(req, ctx), request)
+    if outcome is None:
+        return Response(status_code=499)
+    result, cached = outcome
     return schemas.QualityResponse(**result, cached=cached)

@@ -21,6 +21,20 @@ UNITS = {"accelerations": "a_X m/s^2, a_Y m/s^2, a_psi rad/s^2 (ground frame, ps
          "vx": "m/s", "vy": "m/s", "horizon_s": "s"}
 
 
+async def cached_request(st, key: str, work, request: Request):
+    """(result, cached) for a request-scoped computation: from the cache, else ``work(ctx)`` run in
+    the request pool and cached; None when the client disconnected (the work was cancelled)."""
+    result = st.cache.get(key)
+    if result is not None:
+        return result, True
+    try:
+        result = await st.requests.run(work, request.is_disconnected)
+    except ClientGone:
+        return None
+    st.cache.put(key, result)
+    return result, False
+
+
 def check_limits(settings, samples: int, horizon_s: float | None = None) -> None:
     """The settings may tighten the schema's hard bounds: same 422 shape, naming the bound."""
     if samples > settings.max_samples:
@@ -60,14 +74,10 @@ async def envelope(
                        f"ask for format=npz or set include_points=false (got {req.samples})")
     vehicle = compute.resolve_vehicle(req.vehicle)
     key = request_key("envelope", {**req.model_dump(exclude={"vehicle", "include_points"}), "vehicle": vehicle.to_dict()})
-    result = st.cache.get(key)
-    cached = result is not None
-    if result is None:
-        try:
-            result = await st.requests.run(lambda ctx: compute.envelope(req, ctx), request.is_disconnected)
-        except ClientGone:
-            return Response(status_code=499)
-        st.cache.put(key, result)
+    outcome = await cached_request(st, key, lambda ctx: compute.envelope(req, ctx), request)
+    if outcome is None:
+        return Response(status_code=499)
+    result, cached = outcome
     if want_npz:
         return Response(npz_bytes(result, req, cached), media_type="application/octet-stream",
                         headers={"Content-Disposition": 'attachment; filename="envelope.npz"'})
