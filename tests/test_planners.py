@@ -150,7 +150,7 @@ def test_solver_failure_returns_the_shifted_plan_and_is_counted(spielberg):
     state = PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0)
     first = good.plan(state)
     assert first.success
-    starved = make_planner("2di", spielberg, max_iter=0, **UNTIMED)
+    starved = make_planner("2di", spielberg, max_iter=0, fatrop_max_iter=0, **UNTIMED)
     failed = starved.plan(state)  # no previous plan: the constant-speed guess, flagged
     assert not failed.success and starved.n_failures == 1
     assert np.all(np.isfinite(failed.s_m)) and failed.s_m[0] == pytest.approx(state.s_m)

@@ -82,11 +82,21 @@ import numpy as np
 
 from .._errors import ParameterError
 from ..track import Track
+from . import _codegen
 from .base import Obstacle, Plan, PlannerState
 
 SIDE_BUMP_WIDTH = 1.4
 """Along-s scale of the side constraint's quartic bump, in obstacle semi-axes (see module doc)."""
+SOLVERS = ("fatrop", "ipopt")
+FATROP_WARM_OPTIONS = {"mu_init": 1e-4, "bound_push": 1e-6}
+"""fatrop takes no multipliers: from the shifted previous plan a small initial barrier and bound
+push keep the iterates near that guess (21 -> 15 iterations a replan over a Spielberg lap); from a
+cold guess they stall (fatrop's defaults are used there)."""
+FATROP_STATUSES = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded"}
+"""fatrop's return flags in IPOPT's words (0 and 1 checked: 1 is what max_iter returns)."""
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+VIABILITY_WEIGHT = 0.1
+"""Weight of the viability (speed) slack relative to ``track_penalty``."""
 RELIN_SHARE = 0.4
 """Share of ``max_solve_time_s`` a re-linearisation pass may use (see FrenetMPC.plan)."""
 TRACK_MARGIN_M = 0.05
@@ -94,6 +104,19 @@ TRACK_MARGIN_M = 0.05
 the limits hold at the nodes only, and between nodes (up to 10 m apart) the path can bulge a few
 centimetres past them."""
 LIMIT_STATUSES = ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
+
+
+def _solver_outcome(stats: dict) -> tuple[str, bool, bool]:
+    """(status text, converged, stopped by an iteration or time limit) from a CasADi solver's stats."""
+    raw = stats.get("return_status", "unknown")
+    unified = str(stats.get("unified_return_status", ""))
+    if isinstance(raw, str):
+        status = raw
+    else:  # fatrop reports an integer flag
+        status = FATROP_STATUSES.get(int(raw), f"fatrop_flag_{raw}")
+    converged = status in SUCCESS_STATUSES or (bool(stats.get("success")) and unified == "SOLVER_RET_SUCCESS")
+    limited = status in LIMIT_STATUSES or unified == "SOLVER_RET_LIMITED"
+    return status, converged, limited
 
 
 def check_option(field: str, value, lo: float, hi: float, unit: str = "") -> float:
@@ -130,7 +153,11 @@ class HorizonOptions:
     track_penalty: float = 1.0e3
     """Weight of the soft-constraint slacks (linear and quadratic), per m."""
     max_iter: int = 100
-    """Solver iteration limit per IPOPT call."""
+    """Iteration limit per IPOPT call (its wall-clock limit usually stops it first)."""
+    fatrop_max_iter: int = 40
+    """Iteration limit per fatrop call, standing in for the wall-clock limit fatrop lacks: compiled,
+    an iteration of the 2DI NLP takes ~0.2 ms here, so 40 stop it after ~8-10 ms; a solve that
+    needs more is handed to IPOPT (the rescue, see FrenetMPC._make_solvers)."""
     max_solve_time_s: float = 0.08
     """Wall-clock budget of one replan, s, below the 0.1 s replanning period: the first IPOPT call
     stops there (``max_wall_time``), a re-linearisation pass may use 40 % of it and starts only
@@ -143,6 +170,11 @@ class HorizonOptions:
     viability: bool = True
     """Bound v <= v_max(s) (the viability profile) at every node, softly; False: last node only."""
     v_max_mps: float = 90.0
+    solver: str = "fatrop"
+    """NLP solver: "fatrop" (structure-exploiting interior point, the default) or "ipopt"."""
+    codegen: bool = True
+    """Compile the NLP's functions to C (cached on disk, see ``_codegen``); False, no C compiler or
+    ``NEARLIMITS_CODEGEN=0``: CasADi's virtual machine (same results, ~2x slower solves)."""
 
     def __post_init__(self) -> None:
         check_option("horizon_s", self.horizon_s, 0.4, 20.0, "s")
@@ -160,11 +192,15 @@ class HorizonOptions:
         check_option("track_penalty", self.track_penalty, 1.0, 1e8)
         if not isinstance(self.obstacle_substeps, int) or not 1 <= self.obstacle_substeps <= 20:
             raise ParameterError("obstacle_substeps", f"must be an integer in [1, 20], got {self.obstacle_substeps!r}")
-        if not isinstance(self.max_iter, int) or not 0 <= self.max_iter <= 10000:
-            raise ParameterError("max_iter", f"must be an integer in [0, 10000], got {self.max_iter!r}")
+        for field in ("max_iter", "fatrop_max_iter"):
+            value = getattr(self, field)
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 10000:
+                raise ParameterError(field, f"must be an integer in [0, 10000], got {value!r}")
         check_option("v_max_mps", self.v_max_mps, 1.0, 150.0, "m/s")
         check_option("max_solve_time_s", self.max_solve_time_s, 1e-3, 60.0, "s")
         check_option("first_solve_time_s", self.first_solve_time_s, 1e-3, 600.0, "s")
+        if self.solver not in SOLVERS:
+            raise ParameterError("solver", f"must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
 
     @property
     def n_steps(self) -> int:
@@ -229,6 +265,8 @@ class FrenetMPC:
     _progress_scale_mps = 50.0
     ipopt_overrides: dict = {}
     """Extra IPOPT options (class-level; for experiments)."""
+    fatrop_overrides: dict = {}
+    """Extra fatrop options (class-level; for experiments)."""
 
     def __init__(self, track: Track, options: HorizonOptions, lateral_mps2: float, braking_mps2: float,
                  accel_mps2: Callable[[float], float] | float):
@@ -242,6 +280,8 @@ class FrenetMPC:
         self.n_solves = 0
         self.n_failures = 0
         self.n_truncated = 0
+        self.n_rescued = 0
+        """Replans where fatrop failed and IPOPT was run from the same guess."""
         self.total_iterations = 0
         self.last_iterations = 0
         self.last_status = ""
@@ -252,18 +292,22 @@ class FrenetMPC:
         # obstacle (up to max_obstacles), each built on first need; a slot-free NLP needs about 3x
         # fewer IPOPT iterations than one full of unused slots
         self._variants: dict[int, dict] = {}
+        self._build_time_s = 0.0  # NLP builds (and compiles), s: not charged to a solve's budget
         self._sides: dict[tuple, float] = {}
         self._M = -1
         self._select(0)
 
-    _VARIANT_FIELDS = ("_nlp_sizes", "_lbw", "_ubw", "_lbg", "_ubg", "_ix", "_iu", "_g_rate0", "_solver", "_solver_cold",
-                       "_solver_relin")
+    _VARIANT_FIELDS = ("_nlp_sizes", "_lbw", "_ubw", "_lbg", "_ubg", "_ix", "_iu", "_iup0", "_g_rate0", "_solver", "_solver_cold",
+                       "_solver_relin", "_solver_rescue")
 
     def _select(self, M: int) -> None:
         if M == self._M:
             return
         if M not in self._variants:
+            self._M_building = M
+            t0 = time.perf_counter()
             self._build(M)
+            self._build_time_s += time.perf_counter() - t0
             self._variants[M] = {k: getattr(self, k) for k in self._VARIANT_FIELDS}
         for k, v in self._variants[M].items():
             setattr(self, k, v)
@@ -273,14 +317,22 @@ class FrenetMPC:
 
     # --- NLP construction ----------------------------------------------------------------------
     def _build(self, M: int) -> None:
+        """Build the NLP for M obstacle slots, in the staged form fatrop needs (see module doc).
+
+        Stage k (k < N) holds the state z_k = (x_k, u_{k-1}) (the previous control is a state so
+        that the control-rate terms stay inside one stage) and the controls (u_k, e_k, eo_k, ev_k)
+        (control and the three slacks); stage N holds x_N and its slacks. Constraint rows come in
+        stage order: the gap-closing rows z_{k+1} - F(z_k, controls_k) = 0, then the constraints of
+        stage k, which depend on stage k's variables only.
+        """
         N, nx, nu, o = self.n_steps, self.nx, self.nu, self.options
         h = o.step_s
         X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+        UP = [ca.SX.sym(f"up{k}", nu) for k in range(N)]  # the previous stage's control
         U = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
         E = [ca.SX.sym(f"e{k}") for k in range(N + 1)]  # track / soft-state slack
         EO = [ca.SX.sym(f"eo{k}") for k in range(N + 1)]  # obstacle slack
         EV = [ca.SX.sym(f"ev{k}") for k in range(N + 1)]  # viability (speed) slack, m/s
-        P_u_prev = ca.SX.sym("u_prev", nu)
         # local track model per node k (see _track_params): rows s_ref, kappa0, kappa1, wl0, wl1,
         # wr0, wr1, vmax0, vmax1; each quantity is q0 + q1 (s - s_ref) around the guess
         P_trk = ca.SX.sym("trk", 9, N + 1)
@@ -293,23 +345,43 @@ class FrenetMPC:
 
         w, lbw, ubw = [], [], []
         g, lbg, ubg = [], [], []
+        ng_stage = []
         self._g_rate0 = None
         xlb, xub = self._state_bounds()
         ulb, uub = self._control_bounds()
         pen = o.track_penalty
         J = -(X[N][0] - X[0][0]) / (self._progress_scale_mps * o.horizon_s)
+        ix, iu, iup = [], [], []
+
+        def add_var(sym, lo, hi, index_list=None):
+            start = sum(int(v.numel()) for v in w)
+            w.append(sym)
+            lbw.extend(lo)
+            ubw.extend(hi)
+            if index_list is not None:
+                index_list.append(np.arange(start, start + int(sym.numel())))
+
+        def add_con(expr, lo, hi):
+            g.append(expr)
+            m = int(ca.SX(expr).numel())
+            lbg.extend([lo] * m if np.isscalar(lo) else lo)
+            ubg.extend([hi] * m if np.isscalar(hi) else hi)
+            return m
+
         for k in range(N + 1):
-            w += [X[k]]
-            lbw += list(xlb)
-            ubw += list(xub)
-            w += [E[k], EO[k], EV[k]]
-            lbw += [0.0, 0.0, 0.0]
-            ubw += [ca.inf, ca.inf, ca.inf]
-            J += pen * (E[k] + E[k] ** 2) + pen * (EO[k] + EO[k] ** 2) + pen * (EV[k] + EV[k] ** 2)
+            add_var(X[k], xlb, xub, ix)
             if k < N:
-                w += [U[k]]
-                lbw += list(ulb)
-                ubw += list(uub)
+                add_var(UP[k], ulb, uub, iup)
+                add_var(U[k], ulb, uub, iu)
+            add_var(ca.vertcat(E[k], EO[k], EV[k]), [0.0] * 3, [ca.inf] * 3)
+            # the viability slack is 10x cheaper than the track's: from a state already above the
+            # profile, an equal weight made the solver trade 0.5 m of track for 0.5 m/s of excess speed
+            J += pen * (E[k] + E[k] ** 2) + pen * (EO[k] + EO[k] ** 2) + VIABILITY_WEIGHT * pen * (EV[k] + EV[k] ** 2)
+            x_next = rk4(f, X[k], U[k], k, h) if k < N else None
+            if k < N:  # gap-closing rows first
+                nxt = ca.vertcat(X[k + 1], UP[k + 1]) - ca.vertcat(x_next, U[k]) if k + 1 < N else X[k + 1] - x_next
+                add_con(nxt, 0.0, 0.0)
+            rows = 0
             if k > 0:
                 s_k, n_k, xi_k = X[k][0], X[k][1], X[k][2]
                 if o.footprint_front_m == 0.0 and o.footprint_rear_m == 0.0:
@@ -319,63 +391,51 @@ class FrenetMPC:
                     corners = [(n_k + x * ca.sin(xi_k) + y, n_k + x * ca.sin(xi_k) - y)
                                for x in (o.footprint_front_m, -o.footprint_rear_m)]
                 for left_edge, right_edge in corners:
-                    g += [left_edge - lin(k, 3, s_k) - E[k]]
-                    lbg += [-ca.inf]
-                    ubg += [0.0]
-                    g += [-lin(k, 5, s_k) - right_edge - E[k]]
-                    lbg += [-ca.inf]
-                    ubg += [0.0]
+                    rows += add_con(left_edge - lin(k, 3, s_k) - E[k], -ca.inf, 0.0)
+                    rows += add_con(-lin(k, 5, s_k) - right_edge - E[k], -ca.inf, 0.0)
                 for expr, lo, hi in self._soft_state_constraints(X[k]):
-                    g += [expr - E[k]]
-                    lbg += [lo]
-                    ubg += [hi]
+                    rows += add_con(expr - E[k], lo, hi)
                 if o.viability or k == N:
                     # viability: from here the corners ahead can still be taken (soft, own slack)
-                    g += [self._speed(X[k]) - lin(k, 7, s_k) - EV[k]]
-                    lbg += [-ca.inf]
-                    ubg += [0.0]
-                # obstacles: at the node and at points in between (nodes are up to 15 m apart at speed)
+                    rows += add_con(self._speed(X[k]) - lin(k, 7, s_k) - EV[k], -ca.inf, 0.0)
+            if k < N and M > 0:
+                # obstacles: at points from this node to the next (nodes are up to 15 m apart at
+                # speed), on the line towards the model's prediction of the next node (which is the
+                # next node once the gap-closing rows hold)
                 for frac in np.arange(1, o.obstacle_substeps + 1) / o.obstacle_substeps:
-                    s_q = X[k - 1][0] + frac * (s_k - X[k - 1][0])
-                    n_q = X[k - 1][1] + frac * (n_k - X[k - 1][1])
+                    s_q = X[k][0] + frac * (x_next[0] - X[k][0])
+                    n_q = X[k][1] + frac * (x_next[1] - X[k][1])
                     for j in range(M):
-                        x = (s_q - P_obs[0, j]) / (SIDE_BUMP_WIDTH * P_obs[2, j])
-                        clearance = P_obs[5, j] * (n_q - P_obs[1, j]) - P_obs[3, j] * (1.0 - x**4)
+                        xq = (s_q - P_obs[0, j]) / (SIDE_BUMP_WIDTH * P_obs[2, j])
+                        clearance = P_obs[5, j] * (n_q - P_obs[1, j]) - P_obs[3, j] * (1.0 - xq**4)
                         # an unused slot (active = 0) reads 1 + eo >= 0: never active, not degenerate
-                        g += [P_obs[4, j] * (clearance - 1.0) + 1.0 + EO[k]]
-                        lbg += [0.0]
-                        ubg += [ca.inf]
+                        rows += add_con(P_obs[4, j] * (clearance - 1.0) + 1.0 + EO[k], 0.0, ca.inf)
             if k < N:
-                g += [X[k + 1] - rk4(f, X[k], U[k], k, h)]
-                lbg += [0.0] * nx
-                ubg += [0.0] * nx
                 for expr, lo, hi in self._stage_constraints(X[k], U[k]):
-                    g += [expr]
-                    lbg += [lo]
-                    ubg += [hi]
-                du = U[k] - (P_u_prev if k == 0 else U[k - 1])
+                    rows += add_con(expr, lo, hi)
+                du = U[k] - UP[k]
                 J += sum(wt * du[i] ** 2 for i, wt in enumerate(self._rate_weights))
                 rate = self._rate_constraints(du)
                 if k == 0 and rate:
-                    self._g_rate0 = (sum(int(ca.SX(e).numel()) for e in g), len(rate))
+                    self._g_rate0 = (len(lbg), len(rate))
                 for expr, lo, hi in rate:
-                    g += [expr]
-                    lbg += [lo]
-                    ubg += [hi]
+                    rows += add_con(expr, lo, hi)
+            ng_stage.append(rows)
         wv = ca.vertcat(*w)
         gv = ca.vertcat(*g)
-        pv = ca.vertcat(P_u_prev, ca.vec(P_trk), ca.vec(P_obs))
+        pv = ca.vertcat(ca.vec(P_trk), ca.vec(P_obs))
         self._nlp_sizes = (int(wv.numel()), int(gv.numel()), int(pv.numel()))
         self._lbw = np.array(lbw, dtype=float)
         self._ubw = np.array(ubw, dtype=float)
         self._lbg = np.array(lbg, dtype=float)
         self._ubg = np.array(ubg, dtype=float)
-        # index maps into w
-        stride = nx + 3 + nu
-        self._ix = [np.arange(k * stride, k * stride + nx) for k in range(N + 1)]
-        self._iu = [np.arange(k * stride + nx + 3, k * stride + nx + 3 + nu) for k in range(N)]
-        opts = {
-            "expand": True,
+        self._ix, self._iu, self._iup0 = ix, iu, iup[0]
+        structure = {"N": N, "nx": [nx + nu] * N + [nx], "nu": [nu + 3] * N + [3], "ng": ng_stage}
+        nlp = {"x": wv, "p": pv, "f": J, "g": gv}
+        self._solver, self._solver_cold, self._solver_relin, self._solver_rescue = self._make_solvers(nlp, structure)
+
+    def _ipopt_options(self) -> dict:
+        return {
             "print_time": False,
             "error_on_fail": False,
             "ipopt": {
@@ -397,14 +457,42 @@ class FrenetMPC:
                 **self.ipopt_overrides,
             },
         }
-        nlp = {"x": wv, "p": pv, "f": J, "g": gv}
-        self._solver = ca.nlpsol(f"mpc_{self.name}", "ipopt", nlp, opts)
-        # a cold start (no multipliers) needs IPOPT's usual interior initialisation
-        cold = {**opts, "ipopt": {k: v for k, v in opts["ipopt"].items() if not k.startswith("warm_start")}}
-        self._solver_cold = ca.nlpsol(f"mpc_{self.name}_cold", "ipopt", nlp, cold)
-        # re-linearisation passes (warm, usually a few iterations) get what is left of the budget
-        relin = {**opts, "ipopt": {**opts["ipopt"], "max_wall_time": RELIN_SHARE * self.options.max_solve_time_s}}
-        self._solver_relin = ca.nlpsol(f"mpc_{self.name}_relin", "ipopt", nlp, relin)
+
+    def _make_solvers(self, nlp: dict, structure: dict):
+        """(warm, cold, re-linearisation, rescue) solvers of one NLP; compiled C when possible.
+
+        fatrop: warm = re-linearisation = small initial barrier (the guess is the shifted previous
+        plan), cold = fatrop's defaults, rescue = IPOPT from the guess (fatrop, which takes no
+        multipliers, fails on ~1 % of replans where IPOPT converges). IPOPT: warm starts from the
+        previous multipliers; no rescue.
+        """
+        name = f"mpc_{self.name}_{self._M_building}"
+        ipopt = self._ipopt_options()
+        # a cold start (no multipliers) needs IPOPT's usual interior initialisation; a
+        # re-linearisation pass (warm, usually a few iterations) gets what is left of the budget
+        ipopt_cold = {**ipopt, "ipopt": {k: v for k, v in ipopt["ipopt"].items() if not k.startswith("warm_start")}}
+        ipopt_relin = {**ipopt, "ipopt": {**ipopt["ipopt"], "max_wall_time": RELIN_SHARE * self.options.max_solve_time_s}}
+        if self.options.solver == "fatrop":
+            base = {"print_time": False, "error_on_fail": False, "structure_detection": "manual", **structure}
+            fat = {"print_level": 0, "tolerance": 1e-4, "tol_acceptable": 1e-3, "acceptable_iter": 2,
+                   "max_iter": self.options.fatrop_max_iter}
+            warm = {**base, "fatrop": {**fat, **FATROP_WARM_OPTIONS, **self.fatrop_overrides}}
+            cold = {**base, "fatrop": {**fat, **self.fatrop_overrides}}
+            rescue = {**ipopt_cold, "ipopt": {**ipopt_cold["ipopt"], "max_wall_time": RELIN_SHARE * self.options.max_solve_time_s}}
+            variants = [("fatrop", warm), ("fatrop", cold), ("ipopt", rescue)]
+            layout = (0, 1, 0, 2)
+        else:
+            variants = [("ipopt", ipopt), ("ipopt", ipopt_cold), ("ipopt", ipopt_relin)]
+            layout = (0, 1, 2, None)
+        symbolic = [ca.nlpsol(f"{name}_{i}", plugin, nlp, {**v, "expand": True}) for i, (plugin, v) in enumerate(variants)]
+        solvers = symbolic
+        self.compiled = False
+        if self.options.codegen:
+            compiled = [_codegen.compiled_solver(f"{name}_{i}_c", plugin, symbolic[i], v)
+                        for i, (plugin, v) in enumerate(variants)]
+            if all(s is not None for s in compiled):
+                solvers, self.compiled = compiled, True
+        return tuple(None if i is None else solvers[i] for i in layout)
 
     # --- per-solve data ------------------------------------------------------------------------
     def _obstacle_params(self, s_local0: float, x_guess: np.ndarray, obstacles: tuple[Obstacle, ...]) -> np.ndarray:
@@ -549,9 +637,14 @@ class FrenetMPC:
         X = np.tile(x0, (N + 1, 1)).astype(float)
         # s advances at min(current speed, v_max(s)): a guess that already slows for the corner
         # ahead keeps the local track models (fitted around the guess) near the solution
+        # (above the profile, the guess brakes down to it at the viability braking rate: a guess that
+        # jumps onto the profile is far from dynamically consistent, and from such a guess both
+        # solvers have ended in poor local optima, sliding sideways on the soft |v_y| bound)
         speeds = np.full(N + 1, v)
+        braking = self.viability_limits["braking_mps2"]
         for k in range(1, N + 1):
-            speeds[k] = max(1.0, min(v, float(self.viable_speed(X[k - 1, 0]))))
+            floor = max(1.0, float(self.viable_speed(X[k - 1, 0])))
+            speeds[k] = min(speeds[k - 1], max(floor, speeds[k - 1] - braking * h))
             X[k, 0] = X[k - 1, 0] + 0.5 * (speeds[k - 1] + speeds[k]) * h
         X[:, 2] = 0.0
         X[0] = x0
@@ -584,6 +677,7 @@ class FrenetMPC:
             "solves": self.n_solves,
             "failures": self.n_failures,
             "truncated": self.n_truncated,
+            "rescued": self.n_rescued,
             "total_iterations": self.total_iterations,
             "last_iterations": self.last_iterations,
             "last_status": self.last_status,
@@ -612,7 +706,9 @@ class FrenetMPC:
         x0_local = x0.copy()
         x0_local[0] -= offset
         Xg[0] = x0_local
+        built = self._build_time_s
         P_obs = self._obstacle_params(x0_local[0], Xg, tuple(obstacles))
+        t_start += self._build_time_s - built  # a first-need build (see prepare()) is not solve time
         u_prev = Ug[0] if warm else np.asarray(self._guess_controls, dtype=float)
 
         w0 = np.zeros(self._nlp_sizes[0])
@@ -620,9 +716,14 @@ class FrenetMPC:
             w0[self._ix[k]] = Xg[k]
         for k in range(self.n_steps):
             w0[self._iu[k]] = Ug[k]
+            w0[self._iu[k] - self.nu] = Ug[k - 1] if k > 0 else u_prev  # the stage's previous control
         lbw, ubw = self._lbw.copy(), self._ubw.copy()
         lbw[self._ix[0]] = x0_local
         ubw[self._ix[0]] = x0_local
+        u_prev = np.clip(u_prev, lbw[self._iup0], ubw[self._iup0])
+        w0[self._iup0] = u_prev
+        lbw[self._iup0] = u_prev
+        ubw[self._iup0] = u_prev
         w0 = np.clip(w0, lbw, ubw)
         lbg, ubg = self._lbg, self._ubg
         if self._g_rate0 is not None and not warm:
@@ -631,10 +732,14 @@ class FrenetMPC:
             lbg[i0:i0 + m] = -np.inf
             ubg[i0:i0 + m] = np.inf
         args = dict(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+        args_guess = dict(args)
         solver = self._solver_cold
         if warm and self._lam_g is not None:
             args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
             solver = self._solver
+        elif warm and self._solver_rescue is not None:
+            solver = self._solver  # fatrop: warm from the primal guess alone
+        rescued = False
         ok = False
         truncated = False
         status = "exception"
@@ -654,20 +759,29 @@ class FrenetMPC:
                 if attempt > 0 and elapsed > (self.options.first_solve_time_s if first_plan
                                               else (1.0 - RELIN_SHARE) * self.options.max_solve_time_s):
                     break  # keep the last solution (its track model is a little off) rather than run late
-                args["p"] = np.concatenate([u_prev, self._track_params(s_guess).ravel(order="F"), P_obs.ravel(order="F")])
+                args["p"] = np.concatenate([self._track_params(s_guess).ravel(order="F"), P_obs.ravel(order="F")])
                 sol = solver(**args)
                 st = solver.stats()
-                status = str(st.get("return_status", "unknown"))
+                status, converged, limited = _solver_outcome(st)
                 iters += int(st.get("iter_count", 0))
                 wopt = np.asarray(sol["x"]).ravel()
-                ok = status in SUCCESS_STATUSES and bool(np.all(np.isfinite(wopt)))
-                if (not ok and first_plan and status == "Maximum_WallTime_Exceeded"
+                ok = converged and bool(np.all(np.isfinite(wopt)))
+                if (not ok and first_plan and limited
                         and time.perf_counter() - t_start < self.options.first_solve_time_s):
                     # no plan yet, so nothing to fall back on: continue from the iterate
                     args.update(x0=wopt, lam_g0=np.asarray(sol["lam_g"]).ravel(), lam_x0=np.asarray(sol["lam_x"]).ravel())
-                    solver = self._solver
+                    solver = self._solver_rescue or self._solver
+                    rescued = True
                     continue
-                if not ok and status in LIMIT_STATUSES and iters > 0 and self._consistent(sol, args):
+                if (not ok and self._solver_rescue is not None and not rescued
+                        and time.perf_counter() - t_start < (1.0 - RELIN_SHARE) * self.options.max_solve_time_s):
+                    # fatrop failed: IPOPT from the same guess, once, within what is left of the budget
+                    rescued = True
+                    self.n_rescued += 1
+                    args = {**args_guess}
+                    solver = self._solver_rescue
+                    continue
+                if not ok and limited and iters > 0 and self._consistent(sol, args):
                     ok = truncated = True  # out of time or iterations, but a drivable iterate
                 if not ok or truncated:
                     break

@@ -1,0 +1,109 @@
+"""Compiled NLP functions for the planners: CasADi-generated C, built once and cached on disk.
+
+With CasADi's virtual machine the function evaluations (constraint Jacobian, Lagrangian Hessian)
+are ~75 % of a fatrop solve of the 2DI NLP (0.3 of 0.4 ms per iteration on this 2-core machine);
+compiled with ``-O1`` they take 0.06 ms. The C (about 2 MB for the 2DI NLP without obstacles)
+compiles in ~10 s at -O1 (80 s at -O2 for no measurable gain), so the shared library is cached
+under ``cache_dir()`` keyed by a hash of the generated source and the CasADi version: a second
+run, or any planner with the same NLP (tracks enter as parameters, so every circuit shares it),
+loads it in milliseconds.
+
+Without a C compiler, with ``NEARLIMITS_CODEGEN=0``, or when compiling fails, the planners use the
+virtual machine (same NLP, same results, slower): :func:`compiled_solver` returns None and the
+caller builds the solver from the symbolic NLP.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from pathlib import Path
+
+import casadi as ca
+
+log = logging.getLogger(__name__)
+
+COMPILE_FLAGS = ("-O1", "-fPIC", "-shared")
+COMPILE_TIMEOUT_S = 600.0
+compiles = 0
+"""Number of C compilations this process has run (a cache hit adds none; tests read it)."""
+_lock = threading.Lock()
+
+
+def enabled() -> bool:
+    """False when ``NEARLIMITS_CODEGEN`` is 0/false/no or no C compiler is on the PATH."""
+    if os.environ.get("NEARLIMITS_CODEGEN", "1").strip().lower() in ("0", "false", "no", "off"):
+        return False
+    return compiler() is not None
+
+
+def compiler() -> str | None:
+    """The C compiler used: ``$CC`` if set, else cc or gcc on the PATH, else None."""
+    for name in (os.environ.get("CC"), "cc", "gcc"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def cache_dir() -> Path:
+    """``NEARLIMITS_CACHE_DIR`` or ``~/.cache/nearlimits``, plus ``casadi/``."""
+    root = os.environ.get("NEARLIMITS_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "nearlimits")
+    return Path(root) / "casadi"
+
+
+def compiled_solver(name: str, plugin: str, symbolic_solver: ca.Function, opts: dict) -> ca.Function | None:
+    """A solver like ``symbolic_solver`` whose NLP functions are compiled C, or None.
+
+    ``symbolic_solver`` is the solver built from the SX NLP (its derivative functions are what
+    gets generated); ``opts`` are the solver options without ``expand``.
+    """
+    if not enabled():
+        return None
+    try:
+        so = _shared_library(symbolic_solver)
+    except Exception as exc:  # no usable compiler output: the virtual machine still works
+        log.warning("nearlimits: compiling the %s NLP failed (%s); using CasADi's virtual machine", name, exc)
+        return None
+    return ca.nlpsol(name, plugin, str(so), opts)
+
+
+def generated_source(solver: ca.Function) -> str:
+    """The C of the solver's NLP functions (what ``generate_dependencies`` writes, as a string)."""
+    gen = ca.CodeGenerator("nlp.c")
+    gen.add(solver.oracle())
+    for fname in solver.get_function():
+        gen.add(solver.get_function(fname))
+    return gen.dump()
+
+
+def _shared_library(solver: ca.Function) -> Path:
+    global compiles
+    source = generated_source(solver).encode()
+    digest = hashlib.sha256(source + ca.__version__.encode() + " ".join(COMPILE_FLAGS).encode()).hexdigest()[:20]
+    target = cache_dir() / f"nlp-{digest}.so"
+    if target.exists():
+        return target
+    with _lock:  # one compile at a time per process (2 cores; a second request waits for the first)
+        if target.exists():
+            return target
+        cc = compiler()
+        if cc is None:
+            raise RuntimeError("no C compiler")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        log.info("nearlimits: compiling a planner NLP (%d kB of C, once; cached in %s)", len(source) // 1024, target.parent)
+        with tempfile.TemporaryDirectory(prefix="nearlimits-cg-") as tmp:
+            c_file = Path(tmp, "nlp.c")
+            c_file.write_bytes(source)
+            partial = Path(tmp, "nlp.so")
+            subprocess.run([cc, *COMPILE_FLAGS, str(c_file), "-o", str(partial), "-lm"],
+                           check=True, capture_output=True, timeout=COMPILE_TIMEOUT_S)
+            staged = target.with_suffix(f".{os.getpid()}.tmp")
+            shutil.copyfile(partial, staged)
+            os.replace(staged, target)  # atomic: another process sees all of it or nothing
+        compiles += 1
+    return target

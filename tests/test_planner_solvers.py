@@ -1,0 +1,67 @@
+"""The planners' NLP solvers: fatrop (default) and IPOPT agree, and compiled NLP functions are
+cached on disk and give the virtual machine's plans.
+
+Cost: one C compile of a 1 s-horizon NLP (~2-4 s) plus a few solves.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nearlimits.core import ParameterError
+from nearlimits.core.planners import PlannerState, _codegen, make_planner
+from nearlimits.server.io import load_track
+
+UNTIMED = {"max_solve_time_s": 30.0}
+
+
+@pytest.fixture(scope="module")
+def spielberg():
+    return load_track(None)
+
+
+def test_fatrop_and_ipopt_reach_the_same_plan(spielberg):
+    """A straight-line start into T1 (braking then cornering): both solvers find the same optimum,
+    so the solver is an implementation detail, not a change of model."""
+    state = PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0)
+    plans = {name: make_planner("2di", spielberg, solver=name, **UNTIMED).plan(state) for name in ("fatrop", "ipopt")}
+    fat, ipo = plans["fatrop"], plans["ipopt"]
+    assert fat.success and ipo.success
+    # both stop at a KKT tolerance of 1e-4 on an objective worth 1/150 per metre of progress, so
+    # their end points may differ by about a metre of the 85 m planned
+    assert fat.s_m[-1] == pytest.approx(ipo.s_m[-1], abs=1.0)
+    # (the speed profiles on the way differ by up to 0.55 m/s for the same reason); the line is the same
+    assert np.max(np.abs(fat.n_m - ipo.n_m)) < 0.05
+
+
+def test_unknown_solver_is_rejected_with_the_allowed_names(spielberg):
+    with pytest.raises(ParameterError, match="fatrop, ipopt"):
+        make_planner("2di", spielberg, solver="snopt")
+
+
+@pytest.mark.skipif(_codegen.compiler() is None, reason="no C compiler on this machine")
+def test_compiled_nlp_is_cached_and_matches_the_virtual_machine(spielberg, tmp_path, monkeypatch):
+    monkeypatch.setenv("NEARLIMITS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("NEARLIMITS_CODEGEN", "1")
+    short = {"horizon_s": 1.0, **UNTIMED}
+    before = _codegen.compiles
+    compiled = make_planner("2di", spielberg, **short)
+    assert compiled.compiled and _codegen.compiles > before
+    libraries = sorted(p.name for p in (tmp_path / "casadi").glob("*.so"))
+    assert libraries
+    # a second planner with the same NLP (another circuit would do as well) loads the cache
+    again = make_planner("2di", spielberg, **short)
+    assert again.compiled and _codegen.compiles == before + len(libraries)
+    virtual = make_planner("2di", spielberg, codegen=False, **short)
+    assert not virtual.compiled
+    state = PlannerState(1300.0, 0.0, 0.0, 20.0, 0.0, 0.0)
+    a, b = compiled.plan(state), virtual.plan(state)
+    assert a.success and b.success
+    assert np.allclose(a.s_m, b.s_m, atol=1e-4) and np.allclose(a.n_m, b.n_m, atol=1e-4)
+
+
+def test_codegen_can_be_switched_off_by_environment(spielberg, monkeypatch):
+    monkeypatch.setenv("NEARLIMITS_CODEGEN", "0")
+    assert not _codegen.enabled()
+    assert not make_planner("2di", spielberg, horizon_s=1.0).compiled
