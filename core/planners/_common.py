@@ -54,16 +54,35 @@ xi = 0.3 rad the front corner is l_f sin(0.3) = 0.35 m further out than the CoM-
 (the closed loop counts a violation on these corners). ``TRACK_MARGIN_M`` (5 cm) covers the path
 between nodes.
 
-Solve-time budget. Each replan has ``max_solve_time_s`` (0.08 s, below the 0.1 s period): the
-first IPOPT call stops there (``max_wall_time``), a re-linearisation pass gets 40 % of it and
-starts only while that much is left. A call stopped by the time or iteration limit returns its
-iterate when that satisfies the dynamics and hard bounds within 1e-3 (soft constraints have
-slacks): a drivable if suboptimal plan, counted in ``stats['truncated']``; otherwise the shifted
-previous plan (a failure). A solve with no previous plan (first, or after reset()) has nothing to
-fall back on and continues for up to ``first_solve_time_s``. Before the budget 1-2 % of the
-replans took 0.1-2.5 s in laps without any obstacle (bench/bench_drive.py), so the clearance term
-is not their cause; they came with plans that had run into unviable corner entries (IPOPT
-iterating on a problem with no track-feasible point), which the viability bound removes.
+Solvers and stage structure. The NLP is laid out stage by stage, as fatrop (Vanroye et al.,
+a structure-exploiting interior-point method with a Riccati linear solver) requires: stage k holds
+the state z_k = (x_k, u_{k-1}) (the previous control is a state, so that the rate terms stay in one
+stage) and the controls (u_k, e_k, eo_k, ev_k); the rows of stage k are the gap-closing
+z_{k+1} - F(z_k, .) = 0 and then constraints on stage k's variables only (obstacle points lie on
+the segment from x_k to the model's prediction of x_{k+1}). The NLP's functions are compiled C,
+cached on disk (``_codegen``). fatrop takes no multipliers: warm replans start from the shifted
+plan with a small initial barrier. A fatrop solve that fails (about 1 % of replans over a lap) is
+handed once to IPOPT, warm-started from the last solution's multipliers (the rescue,
+``stats['rescued']``). ``solver="ipopt"`` gives the previous IPOPT-only planner on the same NLP.
+Measured on Spielberg, closed loop (bench/bench_drive.py): median 4.1-4.3 ms a replan with fatrop
+(IPOPT: 8.3 ms), 5-9 of 1361 replans over 20 ms (the rescued ones).
+
+Solve-time budget. Each replan has ``max_solve_time_s`` (0.08 s, below the 0.1 s period): an
+IPOPT call stops there (``max_wall_time``), fatrop after ``fatrop_max_iter`` iterations, the
+rescue after 25 % of the budget; a re-linearisation pass starts only while 40 % is left. A call
+stopped by the time or iteration limit returns its iterate when that satisfies the dynamics and
+hard bounds within 1e-3 (soft constraints have slacks): a drivable if suboptimal plan, counted in
+``stats['truncated']``; otherwise the shifted previous plan (a failure). A solve with no previous
+plan (first, or after reset()) has nothing to fall back on and continues for up to
+``first_solve_time_s``. Before the budget 1-2 % of the replans took 0.1-2.5 s in laps without
+any obstacle, so the clearance term is not their cause; they came with plans that had run into
+unviable corner entries (IPOPT iterating on a problem with no track-feasible point), which the
+viability bound removes. An NLP built on first need inside plan() (see prepare()) is not charged
+to that replan's budget.
+
+Slack weights. Track and obstacle slacks cost ``track_penalty`` (e + e^2); the viability slack
+10 % of that: from a state already above the profile, equal weights made the solver trade 0.5 m
+of track for 0.5 m/s of excess speed.
 
 Warm start: the previous solution is shifted by the time elapsed, found by locating the current s
 on the previous plan (the planner is told no clock), and the tail is extended at constant speed.
@@ -95,14 +114,18 @@ cold guess they stall (fatrop's defaults are used there)."""
 FATROP_STATUSES = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded"}
 """fatrop's return flags in IPOPT's words (0 and 1 checked: 1 is what max_iter returns)."""
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+RESCUE_SHARE = 0.25
+"""Share of ``max_solve_time_s`` the IPOPT rescue of a failed fatrop solve may use (12 ms of 80:
+with fatrop's 30 iterations, ~6 ms, a rescued replan stays near 20 ms)."""
 VIABILITY_WEIGHT = 0.1
 """Weight of the viability (speed) slack relative to ``track_penalty``."""
 RELIN_SHARE = 0.4
 """Share of ``max_solve_time_s`` a re-linearisation pass may use (see FrenetMPC.plan)."""
-TRACK_MARGIN_M = 0.05
+TRACK_MARGIN_M = 0.15
 """Added to the footprint's half-width (tire outer edges) by planners built with a vehicle, m:
-the limits hold at the nodes only, and between nodes (up to 10 m apart) the path can bulge a few
-centimetres past them."""
+the limits hold at the nodes only, and between nodes (up to 12 m apart) the path bulges past
+them: with 0.05 m the car's footprint still crossed an edge by up to 0.08 m, 4-6 times a lap at
+Monza and Silverstone (bench/bench_drive.py, 2026-12-13)."""
 LIMIT_STATUSES = ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
 
 
@@ -478,7 +501,7 @@ class FrenetMPC:
                    "max_iter": self.options.fatrop_max_iter}
             warm = {**base, "fatrop": {**fat, **FATROP_WARM_OPTIONS, **self.fatrop_overrides}}
             cold = {**base, "fatrop": {**fat, **self.fatrop_overrides}}
-            rescue = {**ipopt_cold, "ipopt": {**ipopt_cold["ipopt"], "max_wall_time": RELIN_SHARE * self.options.max_solve_time_s}}
+            rescue = {**ipopt, "ipopt": {**ipopt["ipopt"], "max_wall_time": RESCUE_SHARE * self.options.max_solve_time_s}}
             variants = [("fatrop", warm), ("fatrop", cold), ("ipopt", rescue)]
             layout = (0, 1, 0, 2)
         else:
@@ -779,6 +802,8 @@ class FrenetMPC:
                     rescued = True
                     self.n_rescued += 1
                     args = {**args_guess}
+                    if self._lam_g is not None:  # the last solution's multipliers: IPOPT warm-starts from them
+                        args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
                     solver = self._solver_rescue
                     continue
                 if not ok and limited and iters > 0 and self._consistent(sol, args):

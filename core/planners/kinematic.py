@@ -19,6 +19,11 @@ Bounds (documented choices, as usual in the literature):
   computed with this planner's own lateral bound (0.5 mu g), braking a_min and drive a_max.
 - |delta| <= vehicle.steer_max_rad (30 deg) and a steering-rate bound
   |delta_k - delta_{k-1}| <= ``steer_rate_max_radps`` * step (default 0.7 rad/s, a typical EPS rate).
+- combined (default True): (a / a_lim)^2 + (a_lat / a_lat,max)^2 <= 1, a_lim = a_max or -a_min by
+  the sign of a (a friction ellipse with the box bounds as semi-axes, as in many kinematic MPCs).
+  With the box bounds alone the plans braked at 7.3 m/s^2 while turning in, which the car cannot
+  do, and the car left Spielberg at T1 and T3 by 2-9 m (s ~ 424, 458, 1389 m; both solvers);
+  with it, none on the first 1600 m. ``combined=False`` gives Kong et al.'s box bounds.
 - |a_lat| = v^2 cos(beta) tan(delta) / L <= ``lateral_limit_g`` mu g, default 0.5 mu g. Without any lateral
   bound the kinematic model corners at any speed (it has no tire saturation), and its plans are
   not drivable. Polack, Altche, d'Andrea-Novel & de La Fortelle (IV 2017, same group as the paper)
@@ -66,6 +71,7 @@ class KinematicBicyclePlanner(FrenetMPC):
         rate_weights: tuple[float, float] = (2e-3, 1.0),
         approximation=None,
         straight_braking_mps2: float | None = None,
+        combined: bool = True,
         **options,
     ):
         if not isinstance(vehicle, VehicleParams):
@@ -76,6 +82,7 @@ class KinematicBicyclePlanner(FrenetMPC):
             self.ay_max_mps2 = None
         else:
             self.ay_max_mps2 = check_option("lateral_limit_g", lateral_limit_g, 0.05, 3.0, "(fraction of mu g)") * self.mu * GRAVITY_MPS2
+        self.combined = bool(combined)
         self.steer_rate_max_radps = check_option("steer_rate_max_radps", steer_rate_max_radps, 0.01, 20.0, "rad/s")
         self.v_min_mps = check_option("v_min_mps", v_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 2:
@@ -123,7 +130,13 @@ class KinematicBicyclePlanner(FrenetMPC):
         ay = v**2 * ca.cos(self._beta(delta)) * ca.tan(delta) / L
         if self.ay_max_mps2 is None:
             return []
-        return [(ay, -self.ay_max_mps2, self.ay_max_mps2)]
+        cons = [(ay, -self.ay_max_mps2, self.ay_max_mps2)]
+        if self.combined:
+            # friction ellipse on (a, a_lat) with the same semi-axes as the box bounds
+            a = u[0]
+            a_lon = ca.if_else(a < 0, -self.a_min_mps2, self.a_max_mps2)
+            cons.append(((a / a_lon) ** 2 + (ay / self.ay_max_mps2) ** 2, -ca.inf, 1.0))
+        return cons
 
     def _rate_constraints(self, du):
         m = self.steer_rate_max_radps * self.options.step_s
