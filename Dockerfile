@@ -14,6 +14,14 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     JAX_COMPILATION_CACHE_DIR=/opt/nearlimits/jax-cache \
     JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0
 
+# A C compiler for the planners' generated NLP code (core/planners/_codegen.py: about 2x faster
+# solves; without one they fall back to CasADi's virtual machine). Debian's own versions of the
+# suite the base image tracks are the tested ones, so they are not pinned here.
+# hadolint ignore=DL3008
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends gcc libc6-dev \
+    && rm -rf /var/lib/apt/lists/*
+
 RUN groupadd --system --gid 10001 nearlimits \
     && useradd --system --uid 10001 --gid nearlimits --home-dir /home/nearlimits --create-home nearlimits \
     && mkdir -p /data /opt/nearlimits/jax-cache \
@@ -32,8 +40,11 @@ WORKDIR /home/nearlimits
 USER 10001:10001
 
 # Warm the JAX compilation cache for the dashboard's default envelope (the first request then
-# skips most of the XLA compile); harmless if the cache is not used on this JAX version.
-RUN python -c "from nearlimits.core import preset; from nearlimits.core.envelope import sample_envelope; sample_envelope(preset('berline'), 20.0, n_samples=1024, seed=0)"
+# skips most of the XLA compile; harmless if the cache is not used on this JAX version), and
+# compile and cache (~/.cache/nearlimits) the two planners' obstacle-free NLPs, so that the first
+# drive request does not pay ~20 s of C compilation.
+RUN python -c "from nearlimits.core import preset; from nearlimits.core.envelope import sample_envelope; sample_envelope(preset('berline'), 20.0, n_samples=1024, seed=0)" \
+    && python -c "from nearlimits.core.planners import make_planner; from nearlimits.server.io import load_track; track = load_track(None); [make_planner(name, track) for name in ('2di', 'kinematic')]"
 
 EXPOSE 8000
 VOLUME ["/data"]

@@ -109,6 +109,34 @@ def test_kinematic_respects_steering_and_rate_bounds():
     assert abs(planner.last_controls[0, 1] - delta[1]) <= 0.5 * 0.2 + 1e-3
 
 
+def test_kinematic_brakes_less_while_it_turns(spielberg):
+    """The kinematic plans share grip between braking and cornering (friction ellipse over the box
+    bounds): braking into Spielberg T1 from 30 m/s, no interval asks full braking and full
+    lateral acceleration at once, and somewhere the plan does both (the ellipse binds)."""
+    planner = make_planner("kinematic", spielberg, berline(), **UNTIMED)
+    state = PlannerState(400.0, 0.0, 0.0, 30.0, 0.0, 0.0)
+    usage = []
+    for _ in range(8):
+        plan = planner.plan(state)
+        assert plan.success, plan.status
+        a = planner.last_controls[:, 0]
+        a_lim = np.where(a < 0.0, -planner.a_min_mps2, planner.a_max_mps2)
+        usage.append((a / a_lim) ** 2 + (plan.ay_mps2 / planner.ay_max_mps2) ** 2)
+        state = advance(plan, 0.2)
+    usage = np.concatenate(usage)
+    assert np.all(usage <= 1.0 + 1e-3)
+    assert np.max(usage) >= 0.98
+
+
+def test_a_failed_fatrop_solve_is_rescued_by_ipopt(spielberg):
+    """fatrop starved of iterations: IPOPT, from the same guess, still returns a converged plan."""
+    planner = make_planner("2di", spielberg, fatrop_max_iter=2, **UNTIMED)
+    plan = planner.plan(PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0))
+    assert planner.options.solver == "fatrop"
+    assert plan.success and planner.stats["rescued"] == 1 and planner.stats["failures"] == 0
+    assert plan.s_m[-1] > 300.0 + 60.0  # a real plan: 3 s at 20-25 m/s
+
+
 @pytest.mark.parametrize("name", ["2di", "kinematic"])
 def test_plans_stay_inside_the_track_on_a_curvy_segment(spielberg, name):
     planner = make_planner(name, spielberg, berline(), **UNTIMED)

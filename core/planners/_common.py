@@ -114,7 +114,7 @@ cold guess they stall (fatrop's defaults are used there)."""
 FATROP_STATUSES = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded"}
 """fatrop's return flags in IPOPT's words (0 and 1 checked: 1 is what max_iter returns)."""
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-RESCUE_SHARE = 0.25
+RESCUE_SHARE = 0.6
 """Share of ``max_solve_time_s`` the IPOPT rescue of a failed fatrop solve may use (12 ms of 80:
 with fatrop's 30 iterations, ~6 ms, a rescued replan stays near 20 ms)."""
 VIABILITY_WEIGHT = 0.1
@@ -193,8 +193,11 @@ class HorizonOptions:
     viability: bool = True
     """Bound v <= v_max(s) (the viability profile) at every node, softly; False: last node only."""
     v_max_mps: float = 90.0
-    solver: str = "fatrop"
-    """NLP solver: "fatrop" (structure-exploiting interior point, the default) or "ipopt"."""
+    solver: str | None = None
+    """NLP solver: "fatrop" (structure-exploiting interior point) or "ipopt"; None: the planner's
+    ``default_solver`` (fatrop for the 2DI; IPOPT for the kinematic bicycle, where fatrop's
+    restoration phase, which ignores the iteration limit, ran up to 1000 iterations (0.2 s) on
+    7 % of a Spielberg lap's replans; compiled IPOPT: median 5.5 ms, max 37 ms)."""
     codegen: bool = True
     """Compile the NLP's functions to C (cached on disk, see ``_codegen``); False, no C compiler or
     ``NEARLIMITS_CODEGEN=0``: CasADi's virtual machine (same results, ~2x slower solves)."""
@@ -222,7 +225,7 @@ class HorizonOptions:
         check_option("v_max_mps", self.v_max_mps, 1.0, 150.0, "m/s")
         check_option("max_solve_time_s", self.max_solve_time_s, 1e-3, 60.0, "s")
         check_option("first_solve_time_s", self.first_solve_time_s, 1e-3, 600.0, "s")
-        if self.solver not in SOLVERS:
+        if self.solver is not None and self.solver not in SOLVERS:
             raise ParameterError("solver", f"must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
 
     @property
@@ -286,6 +289,8 @@ class FrenetMPC:
     nu: int
     _rate_weights: tuple[float, ...]
     _progress_scale_mps = 50.0
+    default_solver = "fatrop"
+    """Used when HorizonOptions.solver is None."""
     ipopt_overrides: dict = {}
     """Extra IPOPT options (class-level; for experiments)."""
     fatrop_overrides: dict = {}
@@ -296,6 +301,8 @@ class FrenetMPC:
         if not isinstance(track, Track):
             raise ParameterError("track", f"must be a nearlimits.core.track.Track, got {type(track).__name__}")
         self.track = track
+        if options.solver is None:
+            options = dataclasses.replace(options, solver=self.default_solver)
         self.options = options
         self.n_steps = options.n_steps
         self.viability_limits = {"lateral_mps2": float(lateral_mps2), "braking_mps2": float(braking_mps2)}
@@ -793,6 +800,8 @@ class FrenetMPC:
                         and time.perf_counter() - t_start < self.options.first_solve_time_s):
                     # no plan yet, so nothing to fall back on: continue from the iterate
                     args.update(x0=wopt, lam_g0=np.asarray(sol["lam_g"]).ravel(), lam_x0=np.asarray(sol["lam_x"]).ravel())
+                    if self._solver_rescue is not None and not rescued:
+                        self.n_rescued += 1
                     solver = self._solver_rescue or self._solver
                     rescued = True
                     continue

@@ -31,6 +31,9 @@ Bounds (documented choices, as usual in the literature):
   is why this baseline is slower in corners than the constrained double integrator
   (the paper's Fig. 8). ``lateral_limit_g=None`` removes the bound (steering bounds only).
 
+Solver: compiled IPOPT by default (``default_solver``; fatrop's restoration phase ran away on this
+NLP, see ``HorizonOptions.solver``).
+
 The Plan reports v_x = v cos(beta), v_y = v sin(beta), psi_dot = v sin(beta) / l_r,
 a_x = a, a_y = v^2 cos(beta) tan(delta) / L (the centripetal acceleration of the CoM, the
 quantity bounded above) and a_psi as the finite difference of psi_dot over each step.
@@ -53,6 +56,7 @@ class KinematicBicyclePlanner(FrenetMPC):
     """MPC on the kinematic bicycle (the paper's baseline, Kong et al. 2015)."""
 
     name = "kinematic"
+    default_solver = "ipopt"
     nx = 4
     nu = 2
     _guess_controls = (0.0, 0.0)
