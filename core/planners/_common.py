@@ -64,12 +64,13 @@ cached on disk (``_codegen``). fatrop takes no multipliers: warm replans start f
 plan with a small initial barrier. A fatrop solve that fails (about 1 % of replans over a lap) is
 handed once to IPOPT, warm-started from the last solution's multipliers (the rescue,
 ``stats['rescued']``). ``solver="ipopt"`` gives the previous IPOPT-only planner on the same NLP.
-Measured on Spielberg, closed loop (bench/bench_drive.py): median 4.1-4.3 ms a replan with fatrop
-(IPOPT: 8.3 ms), 5-9 of 1361 replans over 20 ms (the rescued ones).
+Measured on Spielberg, closed loop (bench/bench_drive.py): median 4.0-4.4 ms a replan with fatrop
+(IPOPT before: 8.3 ms), 5-9 of 1361 replans over 20 ms (the rescued ones). The kinematic planner
+defaults to IPOPT (see ``HorizonOptions.solver``).
 
 Solve-time budget. Each replan has ``max_solve_time_s`` (0.08 s, below the 0.1 s period): an
 IPOPT call stops there (``max_wall_time``), fatrop after ``fatrop_max_iter`` iterations, the
-rescue after 25 % of the budget; a re-linearisation pass starts only while 40 % is left. A call
+rescue after 60 % of the budget; a re-linearisation pass starts only while 40 % is left. A call
 stopped by the time or iteration limit returns its iterate when that satisfies the dynamics and
 hard bounds within 1e-3 (soft constraints have slacks): a drivable if suboptimal plan, counted in
 ``stats['truncated']``; otherwise the shifted previous plan (a failure). A solve with no previous
@@ -115,8 +116,8 @@ FATROP_STATUSES = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded"}
 """fatrop's return flags in IPOPT's words (0 and 1 checked: 1 is what max_iter returns)."""
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 RESCUE_SHARE = 0.6
-"""Share of ``max_solve_time_s`` the IPOPT rescue of a failed fatrop solve may use (12 ms of 80:
-with fatrop's 30 iterations, ~6 ms, a rescued replan stays near 20 ms)."""
+"""Share of ``max_solve_time_s`` the IPOPT rescue of a failed fatrop solve may use (48 ms of 80;
+with 20 ms IPOPT ran out at Monza's first chicane: 20 failed replans, a 0.34 m excursion)."""
 VIABILITY_WEIGHT = 0.1
 """Weight of the viability (speed) slack relative to ``track_penalty``."""
 RELIN_SHARE = 0.4
