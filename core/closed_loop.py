@@ -153,6 +153,19 @@ def _initial_plant_state(vehicle: VehicleParams, track, s0: float, v0: float) ->
     return st
 
 
+def _solver_stats(planner) -> dict:
+    """The planner's solver counters (solver name, truncated and rescued solves), where it has them."""
+    stats = getattr(planner, "stats", None)
+    if not isinstance(stats, dict):
+        return {}
+    out = {k: int(stats[k]) for k in ("solves", "truncated", "rescued", "total_iterations") if k in stats}
+    options = getattr(planner, "options", None)
+    if getattr(options, "solver", None):
+        out["solver"] = options.solver
+        out["compiled"] = bool(getattr(planner, "compiled", False))
+    return out
+
+
 def _stats_ms(values_s: Sequence[float]) -> dict:
     if not values_s:
         return {"median": 0.0, "p95": 0.0, "max": 0.0, "mean": 0.0}
@@ -466,6 +479,7 @@ def drive(
         "obstacles": len(obstacles),
         "replans": len(solve_times),
         "solver_failures": int(n_fail),
+        "solver_stats": _solver_stats(planner_obj),
         "planner_errors": int(n_err),
         "first_planner_error": first_error,
         "missed_deadlines": int(n_missed),

@@ -64,6 +64,7 @@ def test_drive_writes_metrics_and_replay(tmp_path):
         assert key in m
     assert set(m["solve_time_ms"]) >= {"median", "p95", "max"}
     assert m["completed"] and m["distance_m"] == pytest.approx(150.0)
+    assert m["solver_stats"]["solver"] == "fatrop" and m["solver_stats"]["solves"] == m["replans"]
     replay = json.loads(Path(m["replay_path"]).read_text())
     assert len(replay["t_s"]) == len(replay["X"]) > 0 and replay["plans"]
 
