@@ -9,7 +9,7 @@ run, or any planner with the same NLP (tracks enter as parameters, so every circ
 loads it in milliseconds.
 
 Without a C compiler, with ``NEARLIMITS_CODEGEN=0``, or when compiling fails, the planners use the
-virtual machine (same NLP, same results, slower): :func:`compiled_solver` returns None and the
+virtual machine (same NLP, same results, slower): :func:`shared_library` returns None and the
 caller builds the solver from the symbolic NLP.
 """
 
@@ -56,20 +56,21 @@ def cache_dir() -> Path:
     return Path(root) / "casadi"
 
 
-def compiled_solver(name: str, plugin: str, symbolic_solver: ca.Function, opts: dict) -> ca.Function | None:
-    """A solver like ``symbolic_solver`` whose NLP functions are compiled C, or None.
+def shared_library(symbolic_solver: ca.Function, name: str = "planner") -> Path | None:
+    """The cached shared library of ``symbolic_solver``'s NLP functions (compiled on first need),
+    or None when code generation is off or compiling failed. Pass its path to ``ca.nlpsol`` in
+    place of the NLP to get a solver that evaluates compiled C.
 
-    ``symbolic_solver`` is the solver built from the SX NLP (its derivative functions are what
-    gets generated); ``opts`` are the solver options without ``expand``.
+    ``symbolic_solver`` is a solver built from the SX NLP: its derivative functions are what gets
+    generated (they depend on the plugin, not on its options).
     """
     if not enabled():
         return None
     try:
-        so = _shared_library(symbolic_solver)
+        return _shared_library(symbolic_solver)
     except Exception as exc:  # no usable compiler output: the virtual machine still works
         log.warning("nearlimits: compiling the %s NLP failed (%s); using CasADi's virtual machine", name, exc)
         return None
-    return ca.nlpsol(name, plugin, str(so), opts)
 
 
 def generated_source(solver: ca.Function) -> str:

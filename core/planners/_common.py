@@ -515,14 +515,20 @@ class FrenetMPC:
         else:
             variants = [("ipopt", ipopt), ("ipopt", ipopt_cold), ("ipopt", ipopt_relin)]
             layout = (0, 1, 2, None)
-        symbolic = [ca.nlpsol(f"{name}_{i}", plugin, nlp, {**v, "expand": True}) for i, (plugin, v) in enumerate(variants)]
-        solvers = symbolic
-        self.compiled = False
-        if self.options.codegen:
-            compiled = [_codegen.compiled_solver(f"{name}_{i}_c", plugin, symbolic[i], v)
-                        for i, (plugin, v) in enumerate(variants)]
-            if all(s is not None for s in compiled):
-                solvers, self.compiled = compiled, True
+        solvers = None
+        if self.options.codegen and _codegen.enabled():
+            # one library per plugin: the generated functions do not depend on the options
+            libraries = {}
+            for plugin, v in variants:
+                if plugin not in libraries:
+                    symbolic = ca.nlpsol(f"{name}_{plugin}_sym", plugin, nlp, {**v, "expand": True})
+                    libraries[plugin] = _codegen.shared_library(symbolic, name)
+            if all(libraries.values()):
+                solvers = [ca.nlpsol(f"{name}_{i}_c", plugin, str(libraries[plugin]), v)
+                           for i, (plugin, v) in enumerate(variants)]
+        self.compiled = solvers is not None
+        if solvers is None:
+            solvers = [ca.nlpsol(f"{name}_{i}", plugin, nlp, {**v, "expand": True}) for i, (plugin, v) in enumerate(variants)]
         return tuple(None if i is None else solvers[i] for i in layout)
 
     # --- per-solve data ------------------------------------------------------------------------
