@@ -283,6 +283,8 @@ class FrenetMPC:
     ``_stage_constraints(x, u) -> [(expr, lb, ub)]``, ``_rate_constraints(du) -> [(expr, lb, ub)]``,
     ``_rate_weights``, ``_state_bounds()``, ``_control_bounds()``, ``_speed(x)``, ``_x0(state)``,
     ``_guess_controls``, ``_plan_from(X, U)``.
+
+    ``compiled``: whether the NLP in use (with or without obstacle slots) evaluates compiled C.
     """
 
     name = "frenet"
@@ -329,7 +331,7 @@ class FrenetMPC:
         self._select(0)
 
     _VARIANT_FIELDS = ("_nlp_sizes", "_lbw", "_ubw", "_lbg", "_ubg", "_ix", "_iu", "_iup0", "_g_rate0", "_solver", "_solver_cold",
-                       "_solver_relin", "_solver_rescue")
+                       "_solver_relin", "_solver_rescue", "compiled")
 
     def _select(self, M: int) -> None:
         if M == self._M:
@@ -385,7 +387,7 @@ class FrenetMPC:
         ix, iu, iup = [], [], []
 
         def add_var(sym, lo, hi, index_list=None):
-            start = sum(int(v.numel()) for v in w)
+            start = len(lbw)  # one bound per scalar variable so far
             w.append(sym)
             lbw.extend(lo)
             ubw.extend(hi)
