@@ -31,6 +31,8 @@ WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY nearlimits ./nearlimits
 COPY core ./core
+COPY storage ./storage
+COPY services ./services
 COPY server ./server
 COPY web ./web
 COPY static ./static

@@ -49,7 +49,7 @@ _LAZY = {
     "Track": "track", "parse_tum_csv": "track",
     "make_planner": "planners", "DoubleIntegratorPlanner": "planners", "KinematicBicyclePlanner": "planners",
     "PLANNER_NAMES": "planners", "Obstacle": "planners", "PlannerState": "planners", "Plan": "planners",
-    "drive": "closed_loop", "DriveResult": "closed_loop", "TrackingGains": "_tracking",
+    "drive": "closed_loop", "DriveResult": "closed_loop", "TrackingGains": "tracking",
 }
 
 

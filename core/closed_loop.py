@@ -18,14 +18,14 @@ Loop (per replanning period T = 1 / replan_hz, 0.1 s by default):
    ``track.from_frenet`` every 10 ms; speed linear between nodes, longitudinal acceleration
    constant per interval (as planned).
 4. The plant (``nearlimits.core.model.step``, float64, 1 ms, adaptive RK4 sub-steps) and the
-   low-level controller (``core._tracking``, every 1 ms) run one period inside one jitted
+   low-level controller (``core.tracking``, every 1 ms) run one period inside one jitted
    ``lax.scan``: Python runs once per replan.
 
 Metrics (definitions):
 - lateral error: signed distance (left positive) from the plant's CoM to the currently executed
   plan's path (the dense polyline above), every 1 ms; RMS and max over the run.
 - track violations: the car's footprint is the rectangle through the outer edges of its four
-  tires (x from -l_r to l_f, |y| <= half_track + 0.1 m, the planner's half-width); sampled every
+  tires (x from -l_r to l_f, |y| <= half_track_m + tire_half_width_m, the planner's half-width); sampled every
   10 ms, a violation is a corner beyond a track edge; ``track_violations`` counts excursions
   (maximal runs of violating samples), ``max_track_violation_m`` the deepest one.
 - collisions: the footprint rectangle intersecting an obstacle's disc; counted once per
@@ -45,8 +45,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ._errors import ParameterError
-from ._tracking import LOG_FIELDS, Reference, TrackingGains, braking_capability, run_period, understeer_gradient
+from ._errors import ParameterError, check_number
+from .tracking import LOG_FIELDS, Reference, TrackingGains, braking_capability, run_period, understeer_gradient
 from .model import IPSI, IVX, IVY, IX, IY, IYAW, IROLL, STATE_SIZE, V_STOP_MPS
 from .planners.base import Obstacle, Plan, PlannerState
 from .vehicle import GRAVITY_MPS2, VehicleParams, berline
@@ -55,8 +55,6 @@ DT_S = 1e-3
 """Plant and controller step, s."""
 REF_DT_S = 0.01
 """Spacing of the dense reference built from each plan, s."""
-TIRE_HALF_WIDTH_M = 0.1
-"""Half of a 205 mm tire: the footprint's half-width is half_track + this, m."""
 CHECK_EVERY_STEPS = 10
 """Track-limit and collision checks every 10 ms."""
 
@@ -69,12 +67,6 @@ class DriveResult:
     replay: dict
 
 
-def _check_number(field: str, value, lo: float, hi: float, unit: str = "") -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
-        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}] {unit}, got {value!r}")
-    if not lo <= value <= hi:
-        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}] {unit}, got {value:g}")
-    return float(value)
 
 
 def _wrap_angle(a):
@@ -114,7 +106,7 @@ def plan_reference(track, plan: Plan, ref_dt_s: float = REF_DT_S) -> tuple[Refer
 
 def footprint_corners(vehicle: VehicleParams, X, Y, psi) -> tuple[np.ndarray, np.ndarray]:
     """Ground (X, Y) of the footprint's 4 corners for each pose: arrays (k, 4), m."""
-    hw = vehicle.half_track_m + TIRE_HALF_WIDTH_M
+    hw = vehicle.half_track_m + vehicle.tire_half_width_m
     bx = np.array([vehicle.lf_m, vehicle.lf_m, -vehicle.lr_m, -vehicle.lr_m])
     by = np.array([hw, -hw, hw, -hw])
     c, s = np.cos(psi)[:, None], np.sin(psi)[:, None]
@@ -131,7 +123,7 @@ def _runs(mask: np.ndarray) -> int:
 
 def _collisions(vehicle: VehicleParams, X, Y, psi, obstacles_xy: Sequence[tuple[float, float, float]]) -> int:
     """Contact episodes between the footprint rectangle and each obstacle disc."""
-    hw = vehicle.half_track_m + TIRE_HALF_WIDTH_M
+    hw = vehicle.half_track_m + vehicle.tire_half_width_m
     count = 0
     for ox, oy, r in obstacles_xy:
         dx, dy = ox - X, oy - Y
@@ -211,7 +203,7 @@ def drive(
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
     if isinstance(laps, bool) or not isinstance(laps, (int, np.integer)) or not 1 <= laps <= 50:
         raise ParameterError("laps", f"must be an integer in [1, 50], got {laps!r}")
-    replan_hz = _check_number("replan_hz", replan_hz, 1.0, 100.0, "Hz")
+    replan_hz = check_number("replan_hz", replan_hz, 1.0, 100.0, "Hz")
     n_steps = int(round(1.0 / (replan_hz * DT_S)))
     if abs(n_steps * DT_S * replan_hz - 1.0) > 1e-6:
         raise ParameterError("replan_hz", f"must divide 1000 Hz (the plant's 1 ms step) evenly, got {replan_hz:g}")
@@ -220,14 +212,14 @@ def drive(
     if distance_m is None:
         goal_m = laps * L
     else:
-        goal_m = _check_number("distance_m", distance_m, 1.0, 50 * L, "m")
-    start_s_m = _check_number("start_s_m", start_s_m, -1e7, 1e7, "m") % L
-    v0 = _check_number("start_speed_mps", start_speed_mps, 1.0, 80.0, "m/s")
-    mu = _check_number("mu", mu, 0.05, 1.5)
+        goal_m = check_number("distance_m", distance_m, 1.0, 50 * L, "m")
+    start_s_m = check_number("start_s_m", start_s_m, -1e7, 1e7, "m") % L
+    v0 = check_number("start_speed_mps", start_speed_mps, 1.0, 80.0, "m/s")
+    mu = check_number("mu", mu, 0.05, 1.5)
     if max_time_s is None:
         max_time_s = 60.0 + goal_m / 8.0
-    max_time_s = _check_number("max_time_s", max_time_s, 0.1, 1e5, "s")
-    replay_hz = _check_number("replay_hz", replay_hz, 1.0, 1000.0, "Hz")
+    max_time_s = check_number("max_time_s", max_time_s, 0.1, 1e5, "s")
+    replay_hz = check_number("replay_hz", replay_hz, 1.0, 1000.0, "Hz")
     replay_every = max(1, int(round(1.0 / (replay_hz * DT_S))))
     obstacles = tuple(obstacles)
     for i, ob in enumerate(obstacles):

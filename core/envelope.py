@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._errors import ParameterError
+from ._errors import ParameterError, check_number
 from ._parallel import batched_map
 from .model import V_STOP_MPS, check_speeds, initial_state, step, substeps_for_speed
 from .vehicle import GRAVITY_MPS2, VehicleParams
@@ -119,24 +119,18 @@ def fit_accelerations(t_s: np.ndarray, traj: np.ndarray) -> np.ndarray:
     return 2.0 * np.polynomial.polynomial.polyfit(t - t[0], y, 2)[2]
 
 
-def _check_number(field: str, value, lo: float, hi: float, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
-        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}, got {value!r}")
-    if not lo <= value <= hi:
-        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}, got {value:g}")
-    return float(value)
 
 
 def check_condition(vx_mps, vy_mps=0.0, mu=1.0, n_samples=1, horizon_s=0.1, dt_s=1e-3, dtype="float32") -> None:
     """Validate sampler arguments; raises StateError / ParameterError naming the bound."""
     check_speeds(vx_mps, vy_mps)
-    _check_number("mu", mu, *MU_RANGE, "")
+    check_number("mu", mu, *MU_RANGE, "")
     if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)):
         raise ParameterError("n_samples", f"must be an integer in [{N_SAMPLES_RANGE[0]}, {N_SAMPLES_RANGE[1]}], got {n_samples!r}")
     if not N_SAMPLES_RANGE[0] <= n_samples <= N_SAMPLES_RANGE[1]:
         raise ParameterError("n_samples", f"must be in [{N_SAMPLES_RANGE[0]}, {N_SAMPLES_RANGE[1]}], got {n_samples}")
-    _check_number("horizon_s", horizon_s, *HORIZON_RANGE_S, "s")
-    _check_number("dt_s", dt_s, *DT_RANGE_S, "s")
+    check_number("horizon_s", horizon_s, *HORIZON_RANGE_S, "s")
+    check_number("dt_s", dt_s, *DT_RANGE_S, "s")
     if horizon_s / dt_s < 2.0 - 1e-9:
         raise ParameterError("horizon_s", f"must span at least 2 steps of dt = {dt_s:g} s, got {horizon_s:g} s")
     if str(dtype) not in ("float32", "float64"):

@@ -10,18 +10,13 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
-from ._errors import ParameterError
+from ._errors import ParameterError, check_number
 from .tire import TireParams
 
 GRAVITY_MPS2 = 9.81
 """Standard gravity used throughout, m/s^2."""
 
 
-def _check(field: str, value: Any, lo: float, hi: float, unit: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}] {unit}, got {value!r}")
-    if not lo <= value <= hi:
-        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}] {unit}, got {value:g}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,6 +33,9 @@ class VehicleParams:
     """l_r: CoM to rear axle, m."""
     half_track_m: float = 0.81
     """l_w: half the track width (same front and rear), m."""
+    tire_half_width_m: float = 0.1
+    """Half the tire's tread width, m (0.1: a 205 mm tire). The car's footprint, which the planners
+    keep inside the track and the closed loop checks, reaches half_track_m + this to each side."""
     cog_height_m: float = 0.55
     """Z: CoM height above the ground, m."""
     wheel_radius_m: float = 0.313
@@ -76,25 +74,26 @@ class VehicleParams:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not 0 < len(self.name) <= 64:
             raise ParameterError("name", "must be a string of 1 to 64 characters")
-        _check("mass_kg", self.mass_kg, 50.0, 50000.0, "kg")
-        _check("lf_m", self.lf_m, 0.1, 10.0, "m")
-        _check("lr_m", self.lr_m, 0.1, 10.0, "m")
-        _check("half_track_m", self.half_track_m, 0.1, 3.0, "m")
-        _check("cog_height_m", self.cog_height_m, 0.05, 3.0, "m")
-        _check("wheel_radius_m", self.wheel_radius_m, 0.1, 2.0, "m")
-        _check("wheel_inertia_kgm2", self.wheel_inertia_kgm2, 0.05, 100.0, "kg m^2")
-        _check("yaw_inertia_kgm2", self.yaw_inertia_kgm2, 10.0, 1e6, "kg m^2")
-        _check("roll_inertia_kgm2", self.roll_inertia_kgm2, 5.0, 1e6, "kg m^2")
-        _check("pitch_inertia_kgm2", self.pitch_inertia_kgm2, 10.0, 1e6, "kg m^2")
-        _check("suspension_stiffness_npm", self.suspension_stiffness_npm, 1e3, 1e7, "N/m")
-        _check("suspension_damping_nspm", self.suspension_damping_nspm, 10.0, 1e6, "N s/m")
-        _check("drag_area_m2", self.drag_area_m2, 0.0, 20.0, "m^2")
-        _check("air_density_kgpm3", self.air_density_kgpm3, 0.0, 2.0, "kg/m^3")
-        _check("torque_front_min_nm", self.torque_front_min_nm, -1e5, 0.0, "N m")
-        _check("torque_front_max_nm", self.torque_front_max_nm, 0.0, 1e5, "N m")
-        _check("torque_rear_min_nm", self.torque_rear_min_nm, -1e5, 0.0, "N m")
-        _check("torque_rear_max_nm", self.torque_rear_max_nm, 0.0, 1e5, "N m")
-        _check("steer_max_rad", self.steer_max_rad, math.radians(1.0), math.radians(60.0), "rad")
+        check_number("mass_kg", self.mass_kg, 50.0, 50000.0, "kg")
+        check_number("lf_m", self.lf_m, 0.1, 10.0, "m")
+        check_number("lr_m", self.lr_m, 0.1, 10.0, "m")
+        check_number("half_track_m", self.half_track_m, 0.1, 3.0, "m")
+        check_number("tire_half_width_m", self.tire_half_width_m, 0.02, 0.5, "m")
+        check_number("cog_height_m", self.cog_height_m, 0.05, 3.0, "m")
+        check_number("wheel_radius_m", self.wheel_radius_m, 0.1, 2.0, "m")
+        check_number("wheel_inertia_kgm2", self.wheel_inertia_kgm2, 0.05, 100.0, "kg m^2")
+        check_number("yaw_inertia_kgm2", self.yaw_inertia_kgm2, 10.0, 1e6, "kg m^2")
+        check_number("roll_inertia_kgm2", self.roll_inertia_kgm2, 5.0, 1e6, "kg m^2")
+        check_number("pitch_inertia_kgm2", self.pitch_inertia_kgm2, 10.0, 1e6, "kg m^2")
+        check_number("suspension_stiffness_npm", self.suspension_stiffness_npm, 1e3, 1e7, "N/m")
+        check_number("suspension_damping_nspm", self.suspension_damping_nspm, 10.0, 1e6, "N s/m")
+        check_number("drag_area_m2", self.drag_area_m2, 0.0, 20.0, "m^2")
+        check_number("air_density_kgpm3", self.air_density_kgpm3, 0.0, 2.0, "kg/m^3")
+        check_number("torque_front_min_nm", self.torque_front_min_nm, -1e5, 0.0, "N m")
+        check_number("torque_front_max_nm", self.torque_front_max_nm, 0.0, 1e5, "N m")
+        check_number("torque_rear_min_nm", self.torque_rear_min_nm, -1e5, 0.0, "N m")
+        check_number("torque_rear_max_nm", self.torque_rear_max_nm, 0.0, 1e5, "N m")
+        check_number("steer_max_rad", self.steer_max_rad, math.radians(1.0), math.radians(60.0), "rad")
         if self.torque_front_max_nm == 0.0 and self.torque_rear_max_nm == 0.0:
             raise ParameterError("torque_front_max_nm", "at least one axle must be driven (T_max > 0)")
         if not isinstance(self.mirror_right_tires, bool):
@@ -156,7 +155,7 @@ class VehicleParams:
             if "steer_max_rad" in values:
                 raise ParameterError("steer_max_deg", "give steer_max_deg or steer_max_rad, not both")
             deg = values.pop("steer_max_deg")
-            _check("steer_max_deg", deg, 1.0, 60.0, "deg")
+            check_number("steer_max_deg", deg, 1.0, 60.0, "deg")
             values["steer_max_rad"] = math.radians(deg)
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)

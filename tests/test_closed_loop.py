@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from nearlimits.core import berline, initial_state
-from nearlimits.core._tracking import TrackingGains, braking_capability, reference_from_samples, run_period, understeer_gradient
+from nearlimits.core.tracking import TrackingGains, braking_capability, reference_from_samples, run_period, understeer_gradient
 from nearlimits.core.closed_loop import drive
 from nearlimits.core.planners import Obstacle, Plan, PlannerState
 from nearlimits.core.track import Track, parse_tum_csv

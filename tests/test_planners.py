@@ -271,7 +271,7 @@ def test_viability_profile_can_brake_for_every_corner(spielberg, name):
     """v_max(s) lies below the curvature limit sqrt(a_lat / |kappa|) (so well below it at the Remus
     hairpin, R ~ 7.7 m at s ~ 1395 m) and never needs more than the car's straight-line braking
     between two samples (the front brakes' torque limit, ~7.3 m/s^2 for the berline)."""
-    from nearlimits.core._tracking import braking_capability
+    from nearlimits.core.tracking import braking_capability
 
     car = berline()
     planner = make_planner(name, spielberg, car, **UNTIMED)

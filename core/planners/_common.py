@@ -100,7 +100,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from .._errors import ParameterError
+from .._errors import ParameterError, check_number
 from ..track import Track
 from . import _codegen
 from .base import Obstacle, Plan, PlannerState
@@ -143,13 +143,6 @@ def _solver_outcome(stats: dict) -> tuple[str, bool, bool]:
     return status, converged, limited
 
 
-def check_option(field: str, value, lo: float, hi: float, unit: str = "") -> float:
-    """A finite float within [lo, hi], or ParameterError naming the field and the range."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}] {unit}, got {value!r}")
-    if not lo <= value <= hi:
-        raise ParameterError(field, f"must be in [{lo:g}, {hi:g}] {unit}, got {value:g}")
-    return float(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,28 +197,28 @@ class HorizonOptions:
     ``NEARLIMITS_CODEGEN=0``: CasADi's virtual machine (same results, ~2x slower solves)."""
 
     def __post_init__(self) -> None:
-        check_option("horizon_s", self.horizon_s, 0.4, 20.0, "s")
-        check_option("step_s", self.step_s, 0.01, 1.0, "s")
+        check_number("horizon_s", self.horizon_s, 0.4, 20.0, "s")
+        check_number("step_s", self.step_s, 0.01, 1.0, "s")
         n = self.horizon_s / self.step_s
         if abs(n - round(n)) > 1e-6 or round(n) < 2 or round(n) > 200:
             raise ParameterError("horizon_s", f"must be 2 to 200 whole steps of step_s ({self.step_s} s), got {self.horizon_s} s")
-        check_option("half_width_m", self.half_width_m, 0.0, 3.0, "m")
-        check_option("half_length_m", self.half_length_m, 0.0, 10.0, "m")
-        check_option("footprint_front_m", self.footprint_front_m, 0.0, 10.0, "m")
-        check_option("footprint_rear_m", self.footprint_rear_m, 0.0, 10.0, "m")
-        check_option("obstacle_margin_m", self.obstacle_margin_m, 0.0, 5.0, "m")
+        check_number("half_width_m", self.half_width_m, 0.0, 3.0, "m")
+        check_number("half_length_m", self.half_length_m, 0.0, 10.0, "m")
+        check_number("footprint_front_m", self.footprint_front_m, 0.0, 10.0, "m")
+        check_number("footprint_rear_m", self.footprint_rear_m, 0.0, 10.0, "m")
+        check_number("obstacle_margin_m", self.obstacle_margin_m, 0.0, 5.0, "m")
         if not isinstance(self.max_obstacles, int) or not 0 <= self.max_obstacles <= 32:
             raise ParameterError("max_obstacles", f"must be an integer in [0, 32], got {self.max_obstacles!r}")
-        check_option("track_penalty", self.track_penalty, 1.0, 1e8)
+        check_number("track_penalty", self.track_penalty, 1.0, 1e8)
         if not isinstance(self.obstacle_substeps, int) or not 1 <= self.obstacle_substeps <= 20:
             raise ParameterError("obstacle_substeps", f"must be an integer in [1, 20], got {self.obstacle_substeps!r}")
         for field in ("max_iter", "fatrop_max_iter"):
             value = getattr(self, field)
             if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 10000:
                 raise ParameterError(field, f"must be an integer in [0, 10000], got {value!r}")
-        check_option("v_max_mps", self.v_max_mps, 1.0, 150.0, "m/s")
-        check_option("max_solve_time_s", self.max_solve_time_s, 1e-3, 60.0, "s")
-        check_option("first_solve_time_s", self.first_solve_time_s, 1e-3, 600.0, "s")
+        check_number("v_max_mps", self.v_max_mps, 1.0, 150.0, "m/s")
+        check_number("max_solve_time_s", self.max_solve_time_s, 1e-3, 60.0, "s")
+        check_number("first_solve_time_s", self.first_solve_time_s, 1e-3, 600.0, "s")
         if self.solver is not None and self.solver not in SOLVERS:
             raise ParameterError("solver", f"must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
 

@@ -23,7 +23,7 @@ Constraints on each interval k (v = v_x at the interval's start, the paper's v_x
 controllability) and v_x >= ``vx_min_mps``.
 
 Consistency with the car (documented choices):
-- ``straight_braking_mps2`` (default: ``core._tracking.braking_capability(vehicle)``, 7.3 m/s^2
+- ``straight_braking_mps2`` (default: ``core.tracking.braking_capability(vehicle)``, 7.3 m/s^2
   for the berline, front brakes torque-limited at 2 x 1500 N m with a 5 % margin) bounds a_x
   from below. The envelope's a_X^min = -9.3 m/s^2 is reached only with steering (REFERENCE);
   a plan braking at 9.3 in a straight line asks 25 % more than the car has.
@@ -41,8 +41,8 @@ import casadi as ca
 import numpy as np
 
 from ..approximation import ConvexApproximation, paper_approximation
-from .._errors import ParameterError
-from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions, check_option
+from .._errors import ParameterError, check_number
+from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions
 from .base import Plan, PlannerState
 
 
@@ -74,20 +74,20 @@ class DoubleIntegratorPlanner(FrenetMPC):
         if not isinstance(approximation, ConvexApproximation):
             raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
         self.approximation = approximation
-        self.approximation_margin = check_option("approximation_margin", approximation_margin, 0.5, 1.0)
+        self.approximation_margin = check_number("approximation_margin", approximation_margin, 0.5, 1.0)
         if straight_braking_mps2 is None:
-            from .._tracking import braking_capability
+            from ..tracking import braking_capability
             from ..vehicle import berline
 
             straight_braking_mps2 = braking_capability(vehicle if vehicle is not None else berline())
-        self.straight_braking_mps2 = check_option("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
-        self.vy_ratio_max = check_option("vy_ratio_max", vy_ratio_max, 0.0, 1.0)
-        self.vx_min_mps = check_option("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
+        self.straight_braking_mps2 = check_number("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
+        self.vy_ratio_max = check_number("vy_ratio_max", vy_ratio_max, 0.0, 1.0)
+        self.vx_min_mps = check_number("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 3:
             raise ParameterError("rate_weights", "must be 3 weights (a_x, a_y, a_psi)")
-        self._rate_weights = tuple(check_option("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
+        self._rate_weights = tuple(check_number("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
         if vehicle is not None and "half_width_m" not in options:
-            options["half_width_m"] = vehicle.half_track_m + 0.1 + TRACK_MARGIN_M
+            options["half_width_m"] = vehicle.half_track_m + vehicle.tire_half_width_m + TRACK_MARGIN_M
             options.setdefault("half_length_m", 0.5 * vehicle.wheelbase_m + 0.9)
         if vehicle is not None:
             options.setdefault("footprint_front_m", vehicle.lf_m)

@@ -14,7 +14,7 @@ heading error); control u = (a, delta) (m/s^2 along the velocity, front steering
 Bounds (documented choices, as usual in the literature):
 - a in [a_min, a_max]: a_max = drive torque limit 2 T_f,max / (r_w M) capped at g (about 4.4 m/s^2
   for the berline, the paper's a_X^max(0) = 4.3), a_min = -min(mu g, straight-line braking of the
-  car) (``core._tracking.braking_capability``: 7.3 m/s^2 for the berline, front-brake limited).
+  car) (``core.tracking.braking_capability``: 7.3 m/s^2 for the berline, front-brake limited).
 - The same viability bound v <= v_max(s) at every node as the 2DI planner (see ``_common``),
   computed with this planner's own lateral bound (0.5 mu g), braking a_min and drive a_max.
 - |delta| <= vehicle.steer_max_rad (30 deg) and a steering-rate bound
@@ -46,9 +46,9 @@ import math
 import casadi as ca
 import numpy as np
 
-from .._errors import ParameterError
+from .._errors import ParameterError, check_number
 from ..vehicle import GRAVITY_MPS2, VehicleParams
-from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions, check_option
+from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions
 from .base import Plan, PlannerState
 
 
@@ -81,27 +81,27 @@ class KinematicBicyclePlanner(FrenetMPC):
         if not isinstance(vehicle, VehicleParams):
             raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
         self.vehicle = vehicle
-        self.mu = check_option("mu", mu, 0.05, 2.0)
+        self.mu = check_number("mu", mu, 0.05, 2.0)
         if lateral_limit_g is None:
             self.ay_max_mps2 = None
         else:
-            self.ay_max_mps2 = check_option("lateral_limit_g", lateral_limit_g, 0.05, 3.0, "(fraction of mu g)") * self.mu * GRAVITY_MPS2
+            self.ay_max_mps2 = check_number("lateral_limit_g", lateral_limit_g, 0.05, 3.0, "(fraction of mu g)") * self.mu * GRAVITY_MPS2
         self.combined = bool(combined)
-        self.steer_rate_max_radps = check_option("steer_rate_max_radps", steer_rate_max_radps, 0.01, 20.0, "rad/s")
-        self.v_min_mps = check_option("v_min_mps", v_min_mps, 0.1, 20.0, "m/s")
+        self.steer_rate_max_radps = check_number("steer_rate_max_radps", steer_rate_max_radps, 0.01, 20.0, "rad/s")
+        self.v_min_mps = check_number("v_min_mps", v_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 2:
             raise ParameterError("rate_weights", "must be 2 weights (a, delta)")
-        self._rate_weights = tuple(check_option("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
+        self._rate_weights = tuple(check_number("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
         self.a_max_mps2 = min(2.0 * vehicle.torque_front_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg
                               + 2.0 * vehicle.torque_rear_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg,
                               self.mu * GRAVITY_MPS2)
         if straight_braking_mps2 is None:
-            from .._tracking import braking_capability
+            from ..tracking import braking_capability
 
             straight_braking_mps2 = braking_capability(vehicle, self.mu)
-        straight_braking_mps2 = check_option("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
+        straight_braking_mps2 = check_number("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
         self.a_min_mps2 = -min(self.mu * GRAVITY_MPS2, straight_braking_mps2)
-        options.setdefault("half_width_m", vehicle.half_track_m + 0.1 + TRACK_MARGIN_M)
+        options.setdefault("half_width_m", vehicle.half_track_m + vehicle.tire_half_width_m + TRACK_MARGIN_M)
         options.setdefault("half_length_m", 0.5 * vehicle.wheelbase_m + 0.9)
         options.setdefault("footprint_front_m", vehicle.lf_m)
         options.setdefault("footprint_rear_m", vehicle.lr_m)

@@ -12,7 +12,7 @@ import typer
 
 from nearlimits.server.io import load_obstacles, load_track
 
-PLANNERS = ("2di", "kinematic")
+from nearlimits.core.planners import PLANNER_NAMES as PLANNERS
 
 
 def default_obstacles(track, count: int = 3):
