@@ -15,6 +15,11 @@ import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 
+from ._jit_cache import configure_compilation_cache as _configure_compilation_cache  # noqa: E402
+
+JAX_CACHE_DIR = _configure_compilation_cache(_jax)
+"""Folder of JAX's persistent compilation cache in this process, or None (see core/_jit_cache.py)."""
+
 from ._errors import NearLimitsError, ParameterError, StateError, TrackError  # noqa: E402
 from .model import (  # noqa: E402
     CONTROL_NAMES,
