@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._errors import ParameterError
+from ._errors import ParameterError, check_number
 
 
 def _poly(coeffs, v):
@@ -98,6 +98,24 @@ class ConvexApproximation:
         ok &= a[:, 0] <= self.ax_max(v) + tol
         ok &= np.all(a @ np.asarray(self.A).T <= np.asarray(self.b) + tol, axis=1)
         return ok
+
+    def at_friction(self, mu: float) -> "ConvexApproximation":
+        """The approximation for road friction ``mu``: every acceleration bound scaled by mu / self.mu.
+
+        The one friction rule of nearlimits (viewer, planners, race lines, checks). Scaling rather
+        than refitting: the sampled envelope shrinks almost in proportion to mu (max |a_Y| at
+        20 m/s: 0.34, 0.54, 0.82 of its mu = 1 value at mu = 0.3, 0.5, 0.8, the paper's Fig. 4), and
+        a scaled set needs no new sampling. It is conservative for the drive limit a_X^max, which at
+        mu = 1 is the engine's, not the tires': at low mu the car can accelerate a little more than
+        the scaled bound allows. docs/reproduction.md measures the coverage this rule gives.
+        """
+        mu = check_number("mu", mu, 0.05, 2.0)
+        k = mu / self.mu
+        return dataclasses.replace(
+            self, alpha_mps2=self.alpha_mps2 * k, beta_mps2=self.beta_mps2 * k, b=tuple(x * k for x in self.b),
+            ax_min_coeffs=tuple(c * k for c in self.ax_min_coeffs), ax_max_coeffs=tuple(c * k for c in self.ax_max_coeffs),
+            mu=mu, source=self.source if k == 1.0 else f"{self.source}, scaled to mu = {mu:g}",
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping with the paper's field names."""
