@@ -1,0 +1,238 @@
+"""Quasi-steady-state (QSS) speed profile of any closed line on the paper's convex approximation.
+
+The car is a point following the line at speed v(s) with its heading on the line (no side slip):
+tangential acceleration a_x = v dv/ds, normal acceleration a_y = v^2 kappa, yaw rate v kappa and
+yaw acceleration a_psi = d(v kappa)/dt = a_x kappa + v^2 dkappa/ds. At each point the feasible a_x
+form an interval [lo(v), hi(v)], the intersection of (all of them the approximation's, plus one
+car limit):
+
+    (a_x / alpha)^2 + (a_y / beta)^2 <= 1                 the ellipse
+    a_X^min(v) <= a_x <= a_X^max(v)                        the speed-dependent bounds (drive)
+    A [a_x, a_y, a_psi] <= b                               the polytope, with a_psi as above
+    a_x >= -B sqrt(1 - (a_y / beta)^2)                     straight-line braking B of the car,
+                                                           combined with cornering on an ellipse
+B is ``core.tracking.braking_capability`` (7.3 m/s^2 for the berline: the brakes' torque, not the
+envelope's a_X^min, which the car reaches only while steering). The polynomials are evaluated at
+the local speed as they are (no clamp to their fitted range: the same smooth functions as in the
+minimum-time OCP, so a QSS profile is a feasible point of it).
+
+Discretisation: samples i at arc lengths s_i of the line (closed, the last joins the first), the
+acceleration a_x constant on each segment i -> i+1 and constrained at the segment's START speed
+and curvature (the paper's v_x0 convention): v_{i+1}^2 = v_i^2 + 2 a_x,i ds_i with
+lo_i(v_i) <= a_x,i <= hi_i(v_i). The lateral limit v <= v_lat,i (the largest speed at which the
+interval is not empty) comes from a vectorised bisection; then backward (braking) and forward
+(drive) passes repeat round the lap until the profile no longer changes (to 1e-9 m/s), so the
+profile is exactly periodic at the closing point. Lap time: sum of 2 ds_i / (v_i + v_{i+1}),
+exact for constant acceleration on each segment.
+
+Friction: :func:`scale_approximation` is the one rule for a road friction mu (see there).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._errors import ParameterError, check_number
+from .approximation import ConvexApproximation
+
+V_MIN_MPS = 1.0
+"""Lowest speed the profile may take, m/s (a QSS profile needs v > 0 everywhere)."""
+CLOSURE_TOL_MPS = 1e-9
+"""The passes repeat until no speed changes by more than this, m/s."""
+
+
+def scale_approximation(approx: ConvexApproximation, mu: float) -> ConvexApproximation:
+    """The approximation for road friction ``mu``: alpha, beta, b and both a_X polynomials times
+    mu / approx.mu (the polytope's row directions A unchanged).
+
+    Why scaled, not refitted: the measured max |a_Y| at 20 m/s from zero side slip (REFERENCE.md)
+    is 1.98, 3.16, 4.83 and 5.9 m/s^2 at mu = 0.3, 0.5, 0.8, 1, i.e. 6.6, 6.3, 6.0, 5.9 mu: within
+    12 % of proportional over the whole range, and within 3 % at the wet mu = 0.5-0.8 that matters,
+    while a refit costs a Monte-Carlo sweep per mu. The paper's Fig. 4 shows the same shrinking
+    of the set with mu. This function should move to ``ConvexApproximation.scaled`` (core/approximation.py).
+    """
+    mu = check_number("mu", mu, 0.05, 2.0)
+    f = mu / approx.mu
+    return dataclasses.replace(
+        approx,
+        alpha_mps2=approx.alpha_mps2 * f,
+        beta_mps2=approx.beta_mps2 * f,
+        b=tuple(x * f for x in approx.b),
+        ax_min_coeffs=tuple(c * f for c in approx.ax_min_coeffs),
+        ax_max_coeffs=tuple(c * f for c in approx.ax_max_coeffs),
+        mu=mu,
+        source=f"{approx.source}, scaled to mu = {mu:g}",
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class GripLimits:
+    """The limits a speed profile (and the minimum-time OCP) obeys: the approximation for the
+    road's friction (already scaled), the car's straight-line braking and a top speed."""
+
+    approximation: ConvexApproximation
+    braking_mps2: float
+    """Straight-line braking capability B of the car on this road, m/s^2 (positive)."""
+    v_max_mps: float = 90.0
+    """Top speed of the profile, m/s."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.approximation, ConvexApproximation):
+            raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(self.approximation).__name__}")
+        check_number("braking_mps2", self.braking_mps2, 0.1, 50.0, "m/s^2")
+        check_number("v_max_mps", self.v_max_mps, 2.0, 150.0, "m/s")
+
+
+def ax_interval(limits: GripLimits, v_mps, kappa_1pm, dkappa_1pm2):
+    """Feasible tangential acceleration [lo, hi] (m/s^2, numpy arrays; lo > hi where none is) at
+    speed v on a line of curvature kappa and curvature slope dkappa/ds (see the module doc)."""
+    a = limits.approximation
+    v = np.asarray(v_mps, dtype=float)
+    kap = np.asarray(kappa_1pm, dtype=float)
+    dkap = np.asarray(dkappa_1pm2, dtype=float)
+    ay = v * v * kap
+    r2 = 1.0 - (ay / a.beta_mps2) ** 2
+    root = np.sqrt(np.maximum(r2, 0.0))
+    lo = np.maximum(np.maximum(-a.alpha_mps2 * root, -limits.braking_mps2 * root), a.ax_min(v))
+    hi = np.minimum(a.alpha_mps2 * root, a.ax_max(v))
+    for (c0, c1, c2), bi in zip(a.A, a.b):
+        coef = c0 + c2 * kap  # row . (a_x, a_y, a_x kappa + v^2 dkappa) <= b
+        rhs = bi - c1 * ay - c2 * v * v * dkap
+        safe = np.where(np.abs(coef) > 1e-12, coef, 1.0)
+        bound = rhs / safe
+        hi = np.where(coef > 1e-12, np.minimum(hi, bound), hi)
+        lo = np.where(coef < -1e-12, np.maximum(lo, bound), lo)
+        lo = np.where((np.abs(coef) <= 1e-12) & (rhs < 0.0), np.inf, lo)  # row violated whatever a_x
+    lo = np.where(r2 < 0.0, np.inf, lo)
+    return lo, hi
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SpeedProfile:
+    """A QSS speed profile on a closed line: arrays per sample of the line (last joins first)."""
+
+    s_m: np.ndarray
+    """Arc length of the samples along the line, m."""
+    v_mps: np.ndarray
+    """Speed, m/s."""
+    ax_mps2: np.ndarray
+    """Tangential acceleration, m/s^2, constant from sample i to i+1 (the last to the first)."""
+    ay_mps2: np.ndarray
+    """Normal (lateral) acceleration v^2 kappa at the sample, m/s^2 (positive to the left)."""
+    v_lateral_mps: np.ndarray
+    """Lateral speed limit of each sample (before the braking and drive passes), m/s."""
+    lap_time_s: float
+    """Time of one lap at this profile, s."""
+    length_m: float
+    """Length of the closed line, m."""
+    passes: int = 0
+    """Backward-forward pass pairs run until the profile was periodic."""
+
+
+def lateral_speed_limit(limits: GripLimits, kappa_1pm, dkappa_1pm2, iterations: int = 60) -> np.ndarray:
+    """Largest speed at which each point's a_x interval is not empty, m/s (bisection, vectorised;
+    the constraints tighten monotonically with speed as |a_y| = v^2 |kappa| grows)."""
+    kap = np.asarray(kappa_1pm, dtype=float)
+    dkap = np.asarray(dkappa_1pm2, dtype=float)
+    lo_v = np.zeros_like(kap)
+    hi_v = np.full_like(kap, limits.v_max_mps)
+    lo, hi = ax_interval(limits, hi_v, kap, dkap)
+    done = lo <= hi
+    for _ in range(iterations):
+        mid = 0.5 * (lo_v + hi_v)
+        lo, hi = ax_interval(limits, mid, kap, dkap)
+        ok = lo <= hi
+        lo_v = np.where(ok, mid, lo_v)
+        hi_v = np.where(ok, hi_v, mid)
+    return np.where(done, limits.v_max_mps, lo_v)
+
+
+def _scalar_bounds(limits: GripLimits):
+    """A fast scalar version of :func:`ax_interval` for the sequential passes."""
+    a = limits.approximation
+    alpha, beta, brake = a.alpha_mps2, a.beta_mps2, limits.braking_mps2
+    rows = [(c0, c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b)]
+    cmin, cmax = a.ax_min_coeffs, a.ax_max_coeffs
+
+    def bounds(v: float, kap: float, dkap: float) -> tuple[float, float]:
+        ay = v * v * kap
+        r2 = 1.0 - (ay / beta) ** 2
+        if r2 < 0.0:
+            return math.inf, -math.inf
+        root = math.sqrt(r2)
+        lo = max(-alpha * root, -brake * root, sum(c * v**k for k, c in enumerate(cmin)))
+        hi = min(alpha * root, sum(c * v**k for k, c in enumerate(cmax)))
+        for c0, c1, c2, bi in rows:
+            coef = c0 + c2 * kap
+            rhs = bi - c1 * ay - c2 * v * v * dkap
+            if coef > 1e-12:
+                hi = min(hi, rhs / coef)
+            elif coef < -1e-12:
+                lo = max(lo, rhs / coef)
+            elif rhs < 0.0:
+                return math.inf, -math.inf
+        return lo, hi
+
+    return bounds
+
+
+def _brake_into(bounds, v_cap: float, v_next: float, ds: float, kap: float, dkap: float) -> float:
+    """Largest v <= v_cap from which braking at lo(v) over ds reaches at most v_next
+    (v^2 + 2 ds lo(v) <= v_next^2; the left side grows with v, so bisection)."""
+    lo, _ = bounds(v_cap, kap, dkap)
+    if v_cap * v_cap + 2.0 * ds * lo <= v_next * v_next:
+        return v_cap
+    a, b = V_MIN_MPS, v_cap
+    for _ in range(50):
+        m = 0.5 * (a + b)
+        lo, _ = bounds(m, kap, dkap)
+        if m * m + 2.0 * ds * lo <= v_next * v_next:
+            a = m
+        else:
+            b = m
+        if b - a < 1e-12:
+            break
+    return a
+
+
+def qss_speed_profile(s_m, kappa_1pm, length_m: float, limits: GripLimits, max_passes: int = 50) -> SpeedProfile:
+    """QSS speed profile of a closed line given by its samples' arc lengths ``s_m`` (m, increasing,
+    from 0, below ``length_m``) and curvatures ``kappa_1pm`` (1/m); see the module doc."""
+    s = np.asarray(s_m, dtype=float)
+    kap = np.asarray(kappa_1pm, dtype=float)
+    length_m = float(length_m)
+    if s.ndim != 1 or s.shape != kap.shape or len(s) < 3:
+        raise ParameterError("s_m", "s_m and kappa_1pm must be 1-D arrays of the same length (at least 3)")
+    if not (np.all(np.isfinite(s)) and np.all(np.isfinite(kap))):
+        raise ParameterError("kappa_1pm", "s_m and kappa_1pm must be finite")
+    ds = np.diff(np.append(s, length_m))
+    if np.any(ds <= 0.0):
+        raise ParameterError("s_m", f"must increase strictly and stay below length_m = {length_m:g} m")
+    k = len(s)
+    dkap = (np.roll(kap, -1) - kap) / ds  # slope over each segment (the segment's start sample)
+    v_lat = np.maximum(lateral_speed_limit(limits, kap, dkap), V_MIN_MPS)
+    v = v_lat.copy()
+    bounds = _scalar_bounds(limits)
+    passes = 0
+    for passes in range(1, max_passes + 1):
+        before = v.copy()
+        for i in range(k - 1, -1, -1):
+            v[i] = _brake_into(bounds, v[i], v[(i + 1) % k], ds[i], kap[i], dkap[i])
+        for i in range(k):
+            j = (i + 1) % k
+            _, hi = bounds(v[i], kap[i], dkap[i])
+            reach = math.sqrt(max(v[i] * v[i] + 2.0 * ds[i] * hi, V_MIN_MPS**2))
+            if reach < v[j]:
+                v[j] = reach
+        if np.max(np.abs(v - before)) <= CLOSURE_TOL_MPS:
+            break
+    else:
+        raise ParameterError("max_passes", f"the speed profile did not close after {max_passes} passes")
+    v_next = np.roll(v, -1)
+    ax = (v_next**2 - v**2) / (2.0 * ds)
+    lap = float(np.sum(2.0 * ds / (v + v_next)))
+    return SpeedProfile(s_m=s, v_mps=v, ax_mps2=ax, ay_mps2=v * v * kap, v_lateral_mps=v_lat,
+                        lap_time_s=lap, length_m=length_m, passes=passes)
