@@ -21,7 +21,8 @@ from nearlimits.server.io import load_track
 
 def advance(plan, dt):
     f = lambda a: float(np.interp(dt, plan.t_s, a))  # noqa: E731
-    return PlannerState(f(plan.s_m), f(plan.n_m), f(plan.xi_rad), f(plan.vx_mps), f(plan.vy_mps), f(plan.yaw_rate_radps))
+    return PlannerState(f(plan.s_m), f(plan.n_m), f(plan.xi_rad), f(plan.vx_mps), f(plan.vy_mps),
+                        f(plan.yaw_rate_radps))
 
 
 def run(name, track, obstacles, n=50, s0=1000.0):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from nearlimits.core import ParameterError
-from nearlimits.core.planners import PlannerState, _codegen, make_planner
+from nearlimits.core.planners import PlannerState, codegen, make_planner
 from nearlimits.server.io import load_track
 
 UNTIMED = {"max_solve_time_s": 30.0}
@@ -40,19 +40,19 @@ def test_unknown_solver_is_rejected_with_the_allowed_names(spielberg):
         make_planner("2di", spielberg, solver="snopt")
 
 
-@pytest.mark.skipif(_codegen.compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.skipif(codegen.compiler() is None, reason="no C compiler on this machine")
 def test_compiled_nlp_is_cached_and_matches_the_virtual_machine(spielberg, tmp_path, monkeypatch):
     monkeypatch.setenv("NEARLIMITS_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("NEARLIMITS_CODEGEN", "1")
     short = {"horizon_s": 1.0, **UNTIMED}
-    before = _codegen.compiles
+    before = codegen.compiles
     compiled = make_planner("2di", spielberg, **short)
-    assert compiled.compiled and _codegen.compiles > before
+    assert compiled.compiled and codegen.compiles > before
     libraries = sorted(p.name for p in (tmp_path / "casadi").glob("*.so"))
     assert libraries
     # a second planner with the same NLP (another circuit would do as well) loads the cache
     again = make_planner("2di", spielberg, **short)
-    assert again.compiled and _codegen.compiles == before + len(libraries)
+    assert again.compiled and codegen.compiles == before + len(libraries)
     virtual = make_planner("2di", spielberg, codegen=False, **short)
     assert not virtual.compiled
     state = PlannerState(1300.0, 0.0, 0.0, 20.0, 0.0, 0.0)
@@ -63,5 +63,5 @@ def test_compiled_nlp_is_cached_and_matches_the_virtual_machine(spielberg, tmp_p
 
 def test_codegen_can_be_switched_off_by_environment(spielberg, monkeypatch):
     monkeypatch.setenv("NEARLIMITS_CODEGEN", "0")
-    assert not _codegen.enabled()
+    assert not codegen.enabled()
     assert not make_planner("2di", spielberg, horizon_s=1.0).compiled

@@ -41,7 +41,8 @@ def spielberg():
 def advance(plan, dt):
     """The state the plan predicts after dt (the plan followed perfectly)."""
     f = lambda a: float(np.interp(dt, plan.t_s, a))  # noqa: E731
-    return PlannerState(f(plan.s_m), f(plan.n_m), f(plan.xi_rad), f(plan.vx_mps), f(plan.vy_mps), f(plan.yaw_rate_radps))
+    return PlannerState(f(plan.s_m), f(plan.n_m), f(plan.xi_rad), f(plan.vx_mps), f(plan.vy_mps),
+                        f(plan.yaw_rate_radps))
 
 
 def ground_acceleration(track, plan):

@@ -30,6 +30,12 @@ def make_planner(name: str, track, vehicle=None, approximation=None, **options) 
 
 
 __all__ = [
-    "Obstacle", "Plan", "Planner", "PlannerState",
-    "DoubleIntegratorPlanner", "KinematicBicyclePlanner", "make_planner", "PLANNER_NAMES",
+    "PLANNER_NAMES",
+    "DoubleIntegratorPlanner",
+    "KinematicBicyclePlanner",
+    "Obstacle",
+    "Plan",
+    "Planner",
+    "PlannerState",
+    "make_planner",
 ]

@@ -31,7 +31,7 @@ Consistency with the car (documented choices):
   approximation's beta = 9.0 m/s^2 is the union over initial side-slip angles, while the plant
   holds ~8.7 m/s^2 in a steady turn and its tracking controller needs some grip to correct.
   1.0 gives the paper's constants unchanged.
-- The viability profile (see ``_common``) uses a_lat = margin * beta, braking =
+- The viability profile (``viability.viability_speed_profile``) uses a_lat = margin * beta, braking =
   min(margin alpha, -margin a_X^min(v_mid), straight_braking) and a_X^max(v) * margin.
 """
 
@@ -40,10 +40,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..approximation import ConvexApproximation, paper_approximation
 from .._errors import ParameterError, check_number
-from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions
+from ..approximation import ConvexApproximation, paper_approximation
 from .base import Plan, PlannerState
+from .frenet_mpc import FrenetMPC
+from .options import TRACK_MARGIN_M, HorizonOptions
 
 
 class DoubleIntegratorPlanner(FrenetMPC):
@@ -85,7 +86,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
         self.vx_min_mps = check_number("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 3:
             raise ParameterError("rate_weights", "must be 3 weights (a_x, a_y, a_psi)")
-        self._rate_weights = tuple(check_number("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
+        self.rate_weights = tuple(check_number("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
         if vehicle is not None and "half_width_m" not in options:
             options["half_width_m"] = vehicle.half_track_m + vehicle.tire_half_width_m + TRACK_MARGIN_M
             options.setdefault("half_length_m", 0.5 * vehicle.wheelbase_m + 0.9)
@@ -100,8 +101,8 @@ class DoubleIntegratorPlanner(FrenetMPC):
                          accel_mps2=lambda v: m * float(a.ax_max(max(v, a.v_range_mps[0]))))
 
     # --- model hooks -------------------------------------------------------------------------
-    def _rhs(self, x, u, kappa):
-        s, n, xi, vx, vy, r = (x[i] for i in range(6))
+    def rhs(self, x, u, kappa):
+        _s, n, xi, vx, vy, r = (x[i] for i in range(6))
         ax, ay, apsi = u[0], u[1], u[2]
         s_dot = (vx * ca.cos(xi) - vy * ca.sin(xi)) / (1.0 - n * kappa)
         return ca.vertcat(
@@ -113,19 +114,19 @@ class DoubleIntegratorPlanner(FrenetMPC):
             apsi,
         )
 
-    def _state_bounds(self):
+    def state_bounds(self):
         v = self.options.v_max_mps
         return ([-ca.inf, -ca.inf, -ca.pi / 2, self.vx_min_mps, -0.5 * v, -3.0],
                 [ca.inf, ca.inf, ca.pi / 2, v, 0.5 * v, 3.0])
 
-    def _control_bounds(self):
+    def control_bounds(self):
         a = self.approximation
         big = 2.0 * max(a.alpha_mps2, a.beta_mps2)
         # straight-line braking: the car cannot brake harder than its brakes and axle loads allow
         # (the envelope's a_X^min needs steering; see the module docstring)
         return ([-self.straight_braking_mps2, -big, -50.0], [big, big, 50.0])
 
-    def _stage_constraints(self, x, u):
+    def stage_constraints(self, x, u):
         a, m = self.approximation, self.approximation_margin
         vx = x[3]
         ax, ay, apsi = u[0], u[1], u[2]
@@ -138,11 +139,11 @@ class DoubleIntegratorPlanner(FrenetMPC):
             cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, m * bi))
         return cons
 
-    def _soft_state_constraints(self, x):
+    def soft_state_constraints(self, x):
         vx, vy = x[3], x[4]
         return [(vy - self.vy_ratio_max * vx, -ca.inf, 0.0), (-vy - self.vy_ratio_max * vx, -ca.inf, 0.0)]
 
-    def _speed(self, x):
+    def speed(self, x):
         return x[3]
 
     def _x0(self, state: PlannerState) -> np.ndarray:

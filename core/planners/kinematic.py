@@ -15,7 +15,7 @@ Bounds (documented choices, as usual in the literature):
 - a in [a_min, a_max]: a_max = drive torque limit 2 T_f,max / (r_w M) capped at g (about 4.4 m/s^2
   for the berline, the paper's a_X^max(0) = 4.3), a_min = -min(mu g, straight-line braking of the
   car) (``core.tracking.braking_capability``: 7.3 m/s^2 for the berline, front-brake limited).
-- The same viability bound v <= v_max(s) at every node as the 2DI planner (see ``_common``),
+- The same viability bound v <= v_max(s) at every node as the 2DI planner (``viability``),
   computed with this planner's own lateral bound (0.5 mu g), braking a_min and drive a_max.
 - |delta| <= vehicle.steer_max_rad (30 deg) and a steering-rate bound
   |delta_k - delta_{k-1}| <= ``steer_rate_max_radps`` * step (default 0.7 rad/s, a typical EPS rate).
@@ -48,8 +48,9 @@ import numpy as np
 
 from .._errors import ParameterError, check_number
 from ..vehicle import GRAVITY_MPS2, VehicleParams
-from ._common import TRACK_MARGIN_M, FrenetMPC, HorizonOptions
 from .base import Plan, PlannerState
+from .frenet_mpc import FrenetMPC
+from .options import TRACK_MARGIN_M, HorizonOptions
 
 
 class KinematicBicyclePlanner(FrenetMPC):
@@ -85,13 +86,14 @@ class KinematicBicyclePlanner(FrenetMPC):
         if lateral_limit_g is None:
             self.ay_max_mps2 = None
         else:
-            self.ay_max_mps2 = check_number("lateral_limit_g", lateral_limit_g, 0.05, 3.0, "(fraction of mu g)") * self.mu * GRAVITY_MPS2
+            share = check_number("lateral_limit_g", lateral_limit_g, 0.05, 3.0, "(fraction of mu g)")
+            self.ay_max_mps2 = share * self.mu * GRAVITY_MPS2
         self.combined = bool(combined)
         self.steer_rate_max_radps = check_number("steer_rate_max_radps", steer_rate_max_radps, 0.01, 20.0, "rad/s")
         self.v_min_mps = check_number("v_min_mps", v_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 2:
             raise ParameterError("rate_weights", "must be 2 weights (a, delta)")
-        self._rate_weights = tuple(check_number("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
+        self.rate_weights = tuple(check_number("rate_weights", float(w), 0.0, 1e3) for w in rate_weights)
         self.a_max_mps2 = min(2.0 * vehicle.torque_front_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg
                               + 2.0 * vehicle.torque_rear_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg,
                               self.mu * GRAVITY_MPS2)
@@ -114,21 +116,21 @@ class KinematicBicyclePlanner(FrenetMPC):
         L = self.vehicle.wheelbase_m
         return ca.atan(self.vehicle.lr_m * ca.tan(delta) / L)
 
-    def _rhs(self, x, u, kappa):
-        s, n, xi, v = (x[i] for i in range(4))
+    def rhs(self, x, u, kappa):
+        _s, n, xi, v = (x[i] for i in range(4))
         a, delta = u[0], u[1]
         beta = self._beta(delta)
         s_dot = v * ca.cos(xi + beta) / (1.0 - n * kappa)
         return ca.vertcat(s_dot, v * ca.sin(xi + beta), v * ca.sin(beta) / self.vehicle.lr_m - kappa * s_dot, a)
 
-    def _state_bounds(self):
+    def state_bounds(self):
         return ([-ca.inf, -ca.inf, -ca.pi / 2, self.v_min_mps], [ca.inf, ca.inf, ca.pi / 2, self.options.v_max_mps])
 
-    def _control_bounds(self):
+    def control_bounds(self):
         d = self.vehicle.steer_max_rad
         return ([self.a_min_mps2, -d], [self.a_max_mps2, d])
 
-    def _stage_constraints(self, x, u):
+    def stage_constraints(self, x, u):
         v, delta = x[3], u[1]
         L = self.vehicle.wheelbase_m
         ay = v**2 * ca.cos(self._beta(delta)) * ca.tan(delta) / L
@@ -142,11 +144,11 @@ class KinematicBicyclePlanner(FrenetMPC):
             cons.append(((a / a_lon) ** 2 + (ay / self.ay_max_mps2) ** 2, -ca.inf, 1.0))
         return cons
 
-    def _rate_constraints(self, du):
+    def rate_constraints(self, du):
         m = self.steer_rate_max_radps * self.options.step_s
         return [(du[1], -m, m)]
 
-    def _speed(self, x):
+    def speed(self, x):
         return x[3]
 
     def _x0(self, state: PlannerState) -> np.ndarray:

@@ -68,7 +68,7 @@ def shared_library(symbolic_solver: ca.Function, name: str = "planner") -> Path 
         return None
     try:
         return _shared_library(symbolic_solver)
-    except Exception as exc:  # no usable compiler output: the virtual machine still works
+    except Exception as exc:  # noqa: BLE001 -- no usable compiler output: the virtual machine still works
         log.warning("nearlimits: compiling the %s NLP failed (%s); using CasADi's virtual machine", name, exc)
         return None
 
@@ -96,7 +96,8 @@ def _shared_library(solver: ca.Function) -> Path:
         if cc is None:
             raise RuntimeError("no C compiler")
         target.parent.mkdir(parents=True, exist_ok=True)
-        log.info("nearlimits: compiling a planner NLP (%d kB of C, once; cached in %s)", len(source) // 1024, target.parent)
+        log.info("nearlimits: compiling a planner NLP (%d kB of C, once; cached in %s)",
+                 len(source) // 1024, target.parent)
         with tempfile.TemporaryDirectory(prefix="nearlimits-cg-") as tmp:
             c_file = Path(tmp, "nlp.c")
             c_file.write_bytes(source)
