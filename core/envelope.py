@@ -23,7 +23,9 @@ How it is computed (and why):
   wheel-spin mode stays inside RK4's stability region for every sampled control.
 - Controls are drawn with ``jax.random`` from ``seed`` in blocks of ``_DRAW_BLOCK`` (block i uses
   ``fold_in(PRNGKey(seed), i)``): the same seed gives the same controls whatever the batch size,
-  and the first k samples of a large draw are the samples of a draw of k.
+  and the first k samples of a large draw are the samples of a draw of k. Sample i depends only on
+  (seed, i), so ``first_sample`` draws any slice [first_sample, first_sample + n) of a seed's
+  stream: chunks sampled one after another stack into exactly the cloud of one large draw.
 
 Initial wheels when v_y0 != 0: as in the paper, every wheel starts at omega_i = v_x0 / r_w, i.e.
 rolling without longitudinal slip with respect to the body's x axis. It is not the free-rolling
@@ -191,16 +193,19 @@ def choose_batch(n_samples: int) -> int:
     return max(within) if within else min(_BATCH_CHOICES, key=lambda b: (padded[b], -b))
 
 
-def draw_controls(vehicle: VehicleParams, n_samples: int, seed: int) -> np.ndarray:
-    """(n, 3) float64 controls uniform in the vehicle's box U, reproducible from ``seed``."""
+def draw_controls(vehicle: VehicleParams, n_samples: int, seed: int, first_sample: int = 0) -> np.ndarray:
+    """(n, 3) float64 controls uniform in the vehicle's box U: samples [first_sample, first_sample + n)
+    of the stream of ``seed`` (sample i depends only on seed and i)."""
     lower = np.asarray(vehicle.control_lower, dtype=np.float64)
     upper = np.asarray(vehicle.control_upper, dtype=np.float64)
     key = jax.random.PRNGKey(int(seed))
+    first_block, last_block = first_sample // _DRAW_BLOCK, (first_sample + n_samples - 1) // _DRAW_BLOCK
     blocks = []
-    for i in range(-(-n_samples // _DRAW_BLOCK)):
+    for i in range(first_block, last_block + 1):
         u = jax.random.uniform(jax.random.fold_in(key, i), (_DRAW_BLOCK, 3), dtype=jnp.float64)
         blocks.append(np.asarray(u))
-    unit = np.concatenate(blocks)[:n_samples]
+    offset = first_sample - first_block * _DRAW_BLOCK
+    unit = np.concatenate(blocks)[offset: offset + n_samples]
     return lower + unit * (upper - lower)
 
 
@@ -215,18 +220,23 @@ def sample_envelope(
     dt_s: float = 1e-3,
     dtype: str = "float32",
     progress: Optional[Callable[[float], None]] = None,
+    first_sample: int = 0,
 ) -> EnvelopeSamples:
     """Algorithm 1: the accelerations reached by ``n_samples`` uniformly drawn constant controls.
 
     Arguments: initial speeds v_x0 (m/s, [0.5, 100]) and v_y0 (m/s, |v_y0| <= v_x0), road friction
     mu ([0.05, 1.5]), n_samples ([1, 10^7]), seed, horizon T (s, [0.01, 1]), RK4 step dt (s),
-    dtype 'float32' or 'float64', progress: optional callable(fraction_done) called after each batch.
+    dtype 'float32' or 'float64', progress: optional callable(fraction_done) called after each batch,
+    first_sample ([0, 10^7]): index of the first sample of the seed's stream drawn (0: the start).
     Out-of-range arguments raise StateError / ParameterError naming the bound.
 
     A rollout whose speed falls below V_STOP_MPS is frozen there by the model (see
     :func:`nearlimits.core.model.step`); its accelerations stay finite.
     """
     check_condition(vx_mps, vy_mps, mu, n_samples, horizon_s, dt_s, dtype)
+    if check_number("first_sample", first_sample, 0, N_SAMPLES_RANGE[1]) != int(first_sample):
+        raise ParameterError("first_sample", f"must be a whole number, got {first_sample!r}")
+    first_sample = int(first_sample)
     if not isinstance(vehicle, VehicleParams):
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
     dtype = str(dtype)
@@ -235,7 +245,7 @@ def sample_envelope(
     batch = choose_batch(n_samples)
     fn = _row_sampler(vehicle, substeps, dtype, n_steps, float(dt_s))
 
-    controls = draw_controls(vehicle, n_samples, seed).astype(dtype)
+    controls = draw_controls(vehicle, n_samples, seed, first_sample).astype(dtype)
     # Pad to a whole number of batches so that batched_map's chunks are exactly `batch` rows:
     # few compiled shapes whatever n is. Each chunk is split over every device (core).
     n_padded = -(-n_samples // batch) * batch

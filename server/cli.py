@@ -1,14 +1,17 @@
 """The ``nearlimits`` command line: one module per subcommand group in ``server/commands``.
 
-Every user mistake exits with status 2 and a one-line reason on stderr, never a traceback.
+Every user mistake exits with status 2 and a one-line reason on stderr, never a traceback. The
+command modules import core, storage and services inside each command, so ``nearlimits --help``
+answers without loading JAX.
 """
 
 from __future__ import annotations
 
-import importlib
 import sys
 
 import typer
+
+from .commands import drive, envelope, serve, simulate
 
 app = typer.Typer(
     name="nearlimits",
@@ -23,22 +26,16 @@ def _root() -> None:
     """Near-limits trajectory planning (Altche, Polack & de La Fortelle, IEEE IV 2017)."""
 
 
-# Each module defines ``register(app)``. A group still being written is simply absent.
-COMMAND_MODULES = ("simulate", "envelope", "drive", "serve")
+# Each module defines ``register(app)``.
+COMMAND_MODULES = (simulate, envelope, drive, serve)
 
-for _name in COMMAND_MODULES:
-    try:
-        _module = importlib.import_module(f"nearlimits.server.commands.{_name}")
-    except ModuleNotFoundError as exc:  # only skip a module that does not exist yet
-        if exc.name != f"nearlimits.server.commands.{_name}":
-            raise
-        continue
+for _module in COMMAND_MODULES:
     _module.register(app)
 
 
 def main() -> None:
     """Console-script entry point: user errors become one line on stderr and exit status 2."""
-    from nearlimits.core import NearLimitsError
+    from nearlimits.core import NearLimitsError  # loads JAX: not for --help (see the module docstring)
 
     try:
         app(standalone_mode=False)

@@ -12,6 +12,8 @@ from typing import Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
+from nearlimits.storage import TRACK_ID_PATTERN
+
 MAX_SAMPLES = 200_000
 """Hard upper bound on envelope samples per request (the paper uses 10^5)."""
 JSON_MAX_SAMPLES = 50_000
@@ -23,7 +25,6 @@ MAX_HORIZON_S = 0.5
 MAX_OBSTACLES = 50
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
-TRACK_ID_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
 
 VehicleSpec = Union[
     str,
@@ -53,7 +54,8 @@ class Health(BaseModel):
     jobs_queued: int
     jobs_running: int
     viewer: bool = Field(..., description="Whether the viser 3D views are served at /viewer/.")
-    capabilities: dict[str, bool] = Field(..., description="Which core features are installed (envelope, tracks, drive, fitting).")
+    capabilities: dict[str, bool] = Field(..., description="Features of this build (envelope, tracks, drive, fitting): "
+                                                           "all true; kept for clients that read it.")
     limits: dict[str, float] = Field(..., description="This server's bounds (max_samples, max_laps, max_horizon_s, ...).")
 
 
@@ -254,3 +256,11 @@ class JobStatus(BaseModel):
     elapsed_s: Optional[float] = None
     error: Optional[str] = None
     result: Optional[Any] = None
+
+
+class JobSummary(BaseModel):
+    id: str
+    kind: str = Field(..., description="drive, compare or fit (whichever front end submitted it).")
+    status: JobState
+    progress: float = Field(..., ge=0.0, le=1.0)
+    created_at: float = Field(..., description="Unix time, s.")

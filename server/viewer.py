@@ -1,6 +1,6 @@
 """The 3D viewer inside the FastAPI process: viser on its own port, reachable through FastAPI's.
 
-``attach_viewer(app, settings)`` starts viser (its own thread and asyncio loop, in this process),
+``attach_viewer(app, runtime, settings)`` starts viser (its own thread and asyncio loop, in this process),
 then adds to the app:
 
 - ``GET /viewer/``: viser's self-contained client page (one index.html shipped inside the viser
@@ -21,10 +21,16 @@ import gzip
 import logging
 import os
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from fastapi import Request, WebSocket
 from fastapi.responses import RedirectResponse, Response
+from starlette.websockets import WebSocketDisconnect
+from websockets.asyncio.client import connect
+from websockets.exceptions import WebSocketException
+
+from nearlimits.services import Runtime
+from nearlimits.web.viewer_app import ViewerApp
 
 log = logging.getLogger("nearlimits.viewer")
 
@@ -44,7 +50,7 @@ class ViewerHandle:
     requested_port: int
     host: str
     app: Any
-    """The nearlimits.web.viewer_app.ViewerApp (its cache, replay store, sessions)."""
+    """The nearlimits.web.viewer_app.ViewerApp (its runtime, replay store, sessions)."""
 
     @property
     def moved(self) -> bool:
@@ -58,9 +64,10 @@ class ViewerHandle:
             line += f" (port {self.requested_port} was taken)"
         return line
 
-    def add_replay(self, name: str, replay) -> None:
-        """Show a closed-loop replay (DriveResult.replay) in every tab's circuit view."""
-        self.app.replays.add(name, replay)
+    def add_replay(self, name: str, replay, track=None) -> None:
+        """Show a closed-loop replay (DriveResult.replay) in every tab's circuit view (through the
+        runtime's replay registry, like every finished drive)."""
+        self.app.runtime.replays.add(name, replay, track)
 
     def stop(self) -> None:
         self.app.stop()
@@ -73,23 +80,18 @@ def viser_client_page() -> bytes:
     return (Path(viser.__file__).resolve().parent / "client" / "build" / "index.html").read_bytes()
 
 
-def attach_viewer(app, settings=None, *, sampler: Callable | None = None, track_loader: Callable | None = None, drive: Callable | None = None) -> ViewerHandle:
-    """Start viser in this process and serve it at /viewer/ on ``app``; returns its handle.
+def attach_viewer(app, runtime: Runtime, settings=None) -> ViewerHandle:
+    """Start viser in this process on ``runtime`` and serve it at /viewer/ on ``app``; returns its handle.
 
     Settings read (all optional, by attribute): ``viewer_host`` (default: ``host``, the API's
     interface, else 127.0.0.1), ``viewer_port`` (8080; 0 = any free port),
     ``viewer_warmup`` (default: env NEARLIMITS_VIEWER_WARMUP != "0"; samples the default envelope
     once in the background so the first tab does not wait for JIT compilation, 20-60 s on 2 CPU
-    cores). ``sampler``/``track_loader``/``drive`` replace the core's
-    functions (tests).
+    cores).
     """
-    from nearlimits.web.viewer_app import ViewerApp
-
     host = getattr(settings, "viewer_host", None) or getattr(settings, "host", None) or "127.0.0.1"
     port = int(getattr(settings, "viewer_port", DEFAULT_VIEWER_PORT))
-    if track_loader is None:
-        track_loader = _default_track_loader()
-    viewer = ViewerApp(host=host, port=port, sampler=sampler, track_loader=track_loader, drive=drive)
+    viewer = ViewerApp(runtime, host=host, port=port)
     warmup = getattr(settings, "viewer_warmup", None)
     if warmup is None:
         warmup = os.environ.get("NEARLIMITS_VIEWER_WARMUP", "1") != "0"
@@ -121,20 +123,8 @@ def attach_viewer(app, settings=None, *, sampler: Callable | None = None, track_
     return handle
 
 
-def _default_track_loader():
-    try:
-        from nearlimits.server.io import load_track
-    except ImportError:
-        return None
-    return load_track
-
-
 async def relay_websocket(ws, upstream_host: str, upstream_port: int) -> None:
     """Pipe one browser websocket to viser's server and back until either side closes."""
-    from starlette.websockets import WebSocketDisconnect
-    from websockets.asyncio.client import connect
-    from websockets.exceptions import WebSocketException
-
     offered = list(ws.scope.get("subprotocols") or [])
     protocol = next((p for p in offered if p.startswith("viser-v")), None)
     try:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-
-
-from nearlimits.server.app import create_app
+from nearlimits.server.app import create_app, runtime_for
 from nearlimits.server.settings import Settings
 
 SMALL = 500
@@ -19,8 +17,10 @@ def make_settings(tmp_path, **overrides) -> Settings:
     return Settings(**values)
 
 
-def make_app(tmp_path, **overrides):
-    return create_app(make_settings(tmp_path, **overrides))
+def make_app(tmp_path, functions: dict | None = None, **overrides):
+    """The app on ``tmp_path``; ``functions``: stand-ins (sampler / closed_loop / fitter) for its Runtime."""
+    settings = make_settings(tmp_path, **overrides)
+    return create_app(settings, runtime_for(settings, **(functions or {})))
 
 
 def field_errors(response) -> dict:

@@ -23,7 +23,7 @@ def test_health_reports_limits_and_capabilities(client):
     h = r.json()
     assert h["status"] == "ok" and h["viewer"] is False
     assert h["limits"]["max_samples"] == 20_000 and h["limits"]["max_laps"] == 2
-    assert {"envelope", "tracks", "drive", "fitting"} <= set(h["capabilities"])
+    assert h["capabilities"] == {"envelope": True, "tracks": True, "drive": True, "fitting": True}
     assert h["active_requests"] == 0 and h["jobs_running"] == 0
 
 

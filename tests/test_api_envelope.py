@@ -75,7 +75,7 @@ def test_identical_request_is_served_from_the_cache(client, cloud):
 def test_seed_changes_the_draw_and_is_reproducible(client, cloud):
     other = client.post("/api/envelope", json={**BASE, "seed": 4}).json()
     assert other["accelerations"] != cloud["accelerations"]
-    client.app.state.nearlimits.cache.clear()
+    client.app.state.runtime.cache.clear()
     fresh = client.post("/api/envelope", json=BASE).json()
     assert fresh["summary"]["cached"] is False and fresh["accelerations"] == cloud["accelerations"]
 

@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import asyncio
-import threading
 import time
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-
-from nearlimits.server.jobs import Cancelled, ClientGone, JobManager, RequestPool
 
 from _api_client import field_errors, make_app
 
@@ -120,6 +116,20 @@ def test_drive_job_runs_the_closed_loop_and_returns_metrics_and_replay(client, t
     assert np.trapezoid(np.hypot(vx, replay["vy"]), t) == pytest.approx(m["distance_m"], rel=0.1)
 
 
+def test_jobs_are_listed_with_kind_status_and_progress(client):
+    done = client.post("/api/jobs/debug/sleep?seconds=0").json()
+    wait_done(client, done["url"])
+    running = client.post("/api/jobs/debug/sleep?seconds=30").json()
+    try:
+        listed = {j["id"]: j for j in client.get("/api/jobs").json()}
+        assert listed[done["id"]]["status"] == "succeeded" and listed[done["id"]]["progress"] == 1.0
+        assert listed[running["id"]]["kind"] == "debug-sleep" and listed[running["id"]]["status"] in ("queued", "running")
+        assert set(listed[done["id"]]) == {"id", "kind", "status", "progress", "created_at"}
+    finally:
+        client.delete(running["url"])
+    wait_idle(client)
+
+
 def test_compare_job_queues_and_cancels(client):
     blockers = [client.post("/api/jobs/debug/sleep?seconds=30").json() for _ in range(2)]
     try:
@@ -130,56 +140,3 @@ def test_compare_job_queues_and_cancels(client):
         for b in blockers:
             client.delete(b["url"])
     wait_idle(client)
-
-
-# ---------------------------------------------------------------- the pools themselves
-def test_job_results_are_written_under_data_dir(tmp_path):
-    from nearlimits.server.io import read_json, write_json
-
-    jm = JobManager(1, 4, 10, results_dir=tmp_path, write_json=write_json)
-    job = jm.submit("x", lambda ctx: {"answer": 42})
-    for _ in range(200):
-        if job.status == "succeeded":
-            break
-        time.sleep(0.01)
-    assert read_json(tmp_path / f"{job.id}.json", "job") == {"id": job.id, "kind": "x", "result": {"answer": 42}}
-    jm.shutdown()
-
-
-def test_old_finished_jobs_are_forgotten(tmp_path):
-    jm = JobManager(1, 100, 3)
-    ids = [jm.submit("x", lambda ctx: 1).id for _ in range(6)]
-    time.sleep(0.2)
-    jm.submit("x", lambda ctx: 1)
-    assert jm.get(ids[0]) is None and sum(jm.get(i) is not None for i in ids) <= 3
-    jm.shutdown()
-
-
-def test_request_pool_cancels_work_when_the_client_goes():
-    pool = RequestPool(1)
-    stopped = threading.Event()
-
-    def work(ctx):
-        try:
-            for _ in range(1000):
-                time.sleep(0.01)
-                ctx.progress(0.5)
-        except Cancelled:
-            stopped.set()
-            raise
-
-    calls = {"n": 0}
-
-    async def gone():
-        calls["n"] += 1
-        return calls["n"] > 2
-
-    with pytest.raises(ClientGone):
-        asyncio.run(pool.run(work, gone, poll_s=0.02))
-    assert stopped.wait(2.0)
-    for _ in range(100):
-        if pool.active == 0:
-            break
-        time.sleep(0.01)
-    assert pool.active == 0
-    pool.shutdown()

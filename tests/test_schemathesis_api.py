@@ -16,44 +16,49 @@ import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import not_a_server_error
 
-from nearlimits.server import compute
+from nearlimits.core.approximation import paper_approximation
+from nearlimits.core.envelope import check_condition
 
 from _api_client import make_app
 
-APP = make_app(tempfile.mkdtemp(prefix="nearlimits-schemathesis-"), max_samples=300, json_max_samples=300,
-               max_pending_jobs=8, enable_debug_routes=False)
+
+class _FakeSamples:
+    def __init__(self, vehicle, vx, vy, mu, n, seed, horizon_s, precision):
+        check_condition(vx, vy, mu, n, horizon_s, 1e-3, precision)
+        rng = np.random.default_rng(seed)
+        self.accel = rng.normal(size=(n, 3)) * [4.0, 3.0, 2.0]
+        self.controls = rng.uniform(-1, 1, size=(n, 3))
+        self.vx_mps, self.vy_mps, self.mu, self.n, self.vehicle_name = vx, vy, mu, n, vehicle.name
+        self.seed, self.horizon_s, self.dt_s = seed, horizon_s, 1e-3
+
+
+def _fake_sampler(vehicle, vx_mps, vy_mps=0.0, mu=1.0, n_samples=1, seed=0, horizon_s=0.1, dtype="float32", **_):
+    return _FakeSamples(vehicle, vx_mps, vy_mps, mu, n_samples, seed, horizon_s, dtype)
+
+
+class _FakeDrive:
+    metrics = {"distance_m": 0.0}
+    replay = {"t_s": [0.0]}
+
+
+class _FakeFit:
+    approximation = paper_approximation()
+
+    def to_dict(self):
+        return {}
+
+
+APP = make_app(tempfile.mkdtemp(prefix="nearlimits-schemathesis-"),
+               functions={"sampler": _fake_sampler, "closed_loop": lambda *a, **k: _FakeDrive(),
+                          "fitter": lambda *a, **k: _FakeFit()},
+               max_samples=300, json_max_samples=300, max_pending_jobs=8, enable_debug_routes=False)
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
 
-class _FakeSamples:
-    def __init__(self, req, horizon_s, precision):
-        from nearlimits.core.envelope import check_condition
-
-        check_condition(req.vx, req.vy, req.mu, req.samples, horizon_s, 1e-3, precision)
-        vehicle = compute.resolve_vehicle(req.vehicle)
-        rng = np.random.default_rng(req.seed)
-        self.accel = rng.normal(size=(req.samples, 3)) * [4.0, 3.0, 2.0]
-        self.controls = rng.uniform(-1, 1, size=(req.samples, 3))
-        self.vx_mps, self.vy_mps, self.mu, self.n, self.vehicle_name = req.vx, req.vy, req.mu, req.samples, vehicle.name
-
-
-def _fake_sample(req, ctx, horizon_s=0.1, precision="float32"):
-    return _FakeSamples(req, horizon_s, precision)
-
-
-def _fake_drive_one(req, planner, track, ctx, lo, hi):
-    compute.resolve_vehicle(req.vehicle)
-    return {"planner": planner, "metrics": {"distance_m": 0.0}, "replay": {"t_s": [0.0]}}
-
-
 @pytest.fixture(autouse=True, scope="module")
-def fast_numerics():
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(compute, "sample", _fake_sample)
-        mp.setattr(compute, "_drive_one", _fake_drive_one)
-        mp.setattr(compute, "fit", lambda req, ctx: {"approximation": None})
-        yield
-    APP.state.nearlimits.jobs.shutdown()
+def stop_jobs():
+    yield
+    APP.state.runtime.close()
 
 
 @schema.parametrize()

@@ -1,23 +1,27 @@
 """The circuit view: a closed-loop run replayed in real time on its track.
 
-Input is the ``replay`` dict of nearlimits.core.closed_loop.DriveResult (t_s, X, Y, psi, vx, vy,
-yaw_rate, ..., plans [{t0_s, X, Y, vx}], obstacles, track). Scene coordinates are the track's
-metres (X east, Y north, z up). Up to two replays play side by side on the same track (say, the
-2DI planner against the kinematic bicycle) with one clock.
+Replays come from a :class:`~nearlimits.web.replays.ReplayStore` (every drive the Runtime ran,
+from any front end, plus replay files). Scene coordinates are the track's metres (X east, Y north,
+z up). Up to two replays play side by side on the same track (say, the 2DI planner against the
+kinematic bicycle) with one clock. The Drive button submits a job to the Runtime's job manager:
+the API lists it (``GET /api/jobs``), it can be cancelled, and a full queue is refused with the
+API's 429 message.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import threading
 import time
 from contextlib import nullcontext as _nullcontext
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
-from . import _scene
+from nearlimits.core import NearLimitsError
+from nearlimits.services import DriveInputs, Job, QueueFull, Runtime
+
+from .replays import ReplayData, ReplayStore, polyline_segments, speed_trail, track_surface, yaw_quaternion
 
 CAR_LENGTH_M = 4.7
 """Body length drawn for the car, m (a sedan; the model itself has no body length)."""
@@ -29,236 +33,18 @@ PLAYBACK_HZ = 30.0
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 NONE = "(none)"
 _PLAIN_X = {"x": {"time": False}}  # uPlot reads x as Unix time unless told otherwise
+PLANNER_CHOICES = {"2DI": ("2di",), "kinematic": ("kinematic",), "both": ("2di", "kinematic")}
+DEFAULT_TRACK_ID = "spielberg"
+JOB_POLL_S = 0.1
+"""How often the panel reads its drive job's progress, s."""
 
 
-def _err(field: str, msg: str):
-    from nearlimits.core import ParameterError
-
-    return ParameterError(field, msg)
-
-
-@dataclasses.dataclass(frozen=True)
-class ReplayData:
-    """A validated replay as arrays (SI: s, m, rad, m/s, m/s^2)."""
-
-    name: str
-    t_s: np.ndarray
-    x_m: np.ndarray
-    y_m: np.ndarray
-    psi_rad: np.ndarray
-    vx_mps: np.ndarray
-    ay_mps2: np.ndarray
-    """Lateral CoM acceleration in the body frame, v_y_dot + yaw_rate v_x (from the log)."""
-    plans: tuple[tuple[float, np.ndarray, np.ndarray, np.ndarray], ...]
-    """(t0_s, X m, Y m, vx m/s) of each replanned horizon, in time order."""
-    obstacles: tuple[tuple[float, float, float], ...]
-    """(X m, Y m, radius m)."""
-    track: str | None
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.t_s[-1] - self.t_s[0])
-
-    @classmethod
-    def from_dict(cls, replay: Mapping[str, Any], name: str = "replay", track=None) -> "ReplayData":
-        """Check and convert a replay dict; a malformed field raises ParameterError naming it.
-
-        ``track`` (a nearlimits.core.track.Track) converts obstacles given in Frenet (s_m, n_m).
-        """
-        if not isinstance(replay, Mapping):
-            raise _err("replay", "must be a mapping with t_s, X, Y, psi, vx")
-        arrays = {}
-        for key in ("t_s", "X", "Y", "psi", "vx"):
-            if key not in replay:
-                raise _err(f"replay.{key}", "missing")
-            a = np.asarray(replay[key], dtype=float).reshape(-1)
-            if not np.all(np.isfinite(a)):
-                raise _err(f"replay.{key}", "must be finite numbers")
-            arrays[key] = a
-        n = len(arrays["t_s"])
-        if n < 2:
-            raise _err("replay.t_s", "needs at least 2 samples")
-        for key, a in arrays.items():
-            if len(a) != n:
-                raise _err(f"replay.{key}", f"has {len(a)} entries, t_s has {n}")
-        t = arrays["t_s"]
-        if np.any(np.diff(t) <= 0.0):
-            raise _err("replay.t_s", "must be strictly increasing")
-        vx = arrays["vx"]
-        if "ay_mps2" in replay:
-            ay = np.asarray(replay["ay_mps2"], dtype=float).reshape(-1)
-        elif "vy" in replay and "yaw_rate" in replay:
-            vy = np.asarray(replay["vy"], dtype=float).reshape(-1)
-            r = np.asarray(replay["yaw_rate"], dtype=float).reshape(-1)
-            ay = np.gradient(vy, t) + r * vx
-        else:
-            # Without the body velocities: the path's curvature times speed squared.
-            psi_u = np.unwrap(arrays["psi"])
-            ay = np.gradient(psi_u, t) * vx
-        plans = []
-        for k, p in enumerate(replay.get("plans") or ()):
-            try:
-                plans.append((float(p["t0_s"]), np.asarray(p["X"], float), np.asarray(p["Y"], float), np.asarray(p.get("vx", np.zeros(len(p["X"]))), float)))
-            except (KeyError, TypeError, ValueError):
-                raise _err(f"replay.plans[{k}]", "must have t0_s, X, Y (and vx)") from None
-        plans.sort(key=lambda p: p[0])
-        obstacles = []
-        for k, o in enumerate(replay.get("obstacles") or ()):
-            obstacles.append(_obstacle_xy(o, track, k))
-        track_name = replay.get("track") or replay.get("track_name")
-        return cls(name, t, arrays["X"], arrays["Y"], np.unwrap(arrays["psi"]), vx, np.nan_to_num(ay), tuple(plans), tuple(obstacles), track_name)
-
-    def pose(self, t: float) -> tuple[float, float, float, float]:
-        """(X m, Y m, psi rad, vx m/s) at time t, linearly interpolated and held at the ends."""
-        t = float(np.clip(t, self.t_s[0], self.t_s[-1]))
-        return tuple(float(np.interp(t, self.t_s, a)) for a in (self.x_m, self.y_m, self.psi_rad, self.vx_mps))  # type: ignore[return-value]
-
-    def plan_index(self, t: float) -> int | None:
-        """Index of the horizon in force at time t (the latest with t0_s <= t), None before the first."""
-        if not self.plans:
-            return None
-        starts = np.array([p[0] for p in self.plans])
-        k = int(np.searchsorted(starts, t, side="right")) - 1
-        return k if k >= 0 else None
-
-    def index(self, t: float) -> int:
-        """Index of the last log sample at or before t."""
-        return max(0, int(np.searchsorted(self.t_s, t, side="right")) - 1)
-
-
-def _obstacle_xy(o: Any, track, k: int) -> tuple[float, float, float]:
-    field = f"replay.obstacles[{k}]"
-    if hasattr(o, "s_m"):  # a planners.base.Obstacle
-        o = {"s_m": o.s_m, "n_m": o.n_m, "radius_m": o.radius_m}
-    if not isinstance(o, Mapping):
-        raise _err(field, "must be a mapping with X, Y, radius_m (or s_m, n_m, radius_m)")
-    r = float(o.get("radius_m", o.get("r_m", 1.0)))
-    if "X" in o or "x_m" in o:
-        return float(o.get("X", o.get("x_m"))), float(o.get("Y", o.get("y_m"))), r
-    if "s_m" in o and track is not None:
-        x, y = track.from_frenet(np.asarray([float(o["s_m"])]), np.asarray([float(o.get("n_m", 0.0))]))
-        return float(np.asarray(x).reshape(-1)[0]), float(np.asarray(y).reshape(-1)[0]), r
-    raise _err(field, "needs X and Y, or s_m and n_m with a known track")
-
-
-def yaw_quaternion(psi_rad: float) -> tuple[float, float, float, float]:
-    """wxyz quaternion of a rotation by psi about +z."""
-    return (math.cos(psi_rad / 2.0), 0.0, 0.0, math.sin(psi_rad / 2.0))
-
-
-def speed_trail(replay: ReplayData, t: float, vmax_mps: float, max_points: int = 1500) -> tuple[np.ndarray, np.ndarray] | None:
-    """Line segments (k, 2, 3) of the path driven up to t and their colours by speed (viridis)."""
-    end = replay.index(t) + 1
-    if end < 2:
-        return None
-    step = max(1, end // max_points)
-    idx = np.arange(0, end, step)
-    if idx[-1] != end - 1:
-        idx = np.append(idx, end - 1)
-    pts = np.column_stack([replay.x_m[idx], replay.y_m[idx], np.full(len(idx), 0.05)])
-    seg = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
-    col = _scene.colormap(replay.vx_mps[idx], 0.0, vmax_mps, "viridis")
-    colors = np.stack([col[:-1], col[1:]], axis=1)
-    return seg, colors
-
-
-def track_surface(track) -> tuple[np.ndarray, np.ndarray]:
-    """A triangle strip (vertices, faces) between the track's left and right edges, at z = 0."""
-    left = np.asarray(track.left_edge, dtype=float)
-    right = np.asarray(track.right_edge, dtype=float)
-    k = min(len(left), len(right))
-    v = np.zeros((2 * k, 3))
-    v[0::2, :2] = left[:k]
-    v[1::2, :2] = right[:k]
-    faces = []
-    for i in range(k):
-        j = (i + 1) % k  # closed circuit
-        a, b, c, d = 2 * i, 2 * i + 1, 2 * j, 2 * j + 1
-        faces.append((a, b, c))
-        faces.append((c, b, d))
-    return v, np.asarray(faces, dtype=np.uint32)
-
-
-def _polyline_segments(xy: np.ndarray, z: float, closed: bool) -> np.ndarray:
-    p = np.column_stack([np.asarray(xy, float), np.full(len(xy), z)])
-    if closed:
-        p = np.vstack([p, p[:1]])
-    return np.stack([p[:-1], p[1:]], axis=1).astype(np.float32)
-
-
-class ReplayStore:
-    """Named replays and tracks shared by every tab, plus background drives for new replays."""
-
-    def __init__(self, track_loader: Callable[[str | None], Any] | None = None, drive: Callable[..., Any] | None = None):
-        self._track_loader = track_loader
-        self._drive = drive
-        self._lock = threading.Lock()
-        self._replays: dict[str, ReplayData] = {}
-        self._tracks: dict[str | None, Any] = {}
-        self.listeners: list[Callable[[], None]] = []
-
-    def track(self, name: str | None):
-        """The Track for a name (None: the default circuit), or None when no loader is available."""
-        if self._track_loader is None:
-            return None
-        with self._lock:
-            if name in self._tracks:
-                return self._tracks[name]
-        try:
-            tr = self._track_loader(name)
-        except Exception:
-            tr = None
-        with self._lock:
-            self._tracks[name] = tr
-        return tr
-
-    def add(self, name: str, replay: Mapping[str, Any] | ReplayData) -> ReplayData:
-        """Validate and store a replay under name (replacing one of the same name)."""
-        if not isinstance(replay, ReplayData):
-            track = self.track(replay.get("track")) if isinstance(replay, Mapping) else None
-            replay = ReplayData.from_dict(replay, name, track)
-        with self._lock:
-            self._replays[name] = replay
-            listeners = list(self.listeners)
-        for cb in listeners:
-            try:
-                cb()
-            except Exception:
-                pass
-        return replay
-
-    def names(self) -> tuple[str, ...]:
-        with self._lock:
-            return tuple(self._replays)
-
-    def get(self, name: str) -> ReplayData | None:
-        with self._lock:
-            return self._replays.get(name)
-
-    @property
-    def can_drive(self) -> bool:
-        return self._drive is not None or _closed_loop_drive() is not None
-
-    def drive(self, planner: str, track_name: str | None, max_time_s: float, progress: Callable[[float], None] | None = None, cancel=None) -> ReplayData:
-        """Run the closed loop (nearlimits.core.closed_loop.drive) and store its replay."""
-        drive = self._drive or _closed_loop_drive()
-        if drive is None:
-            raise RuntimeError("closed-loop driving is not available in this installation")
-        track = self.track(track_name)
-        if track is None:
-            raise RuntimeError(f"track {track_name or '(default)'} could not be loaded")
-        result = drive(track, planner=planner, max_time_s=max_time_s, progress=progress, cancel=cancel)
-        replay = getattr(result, "replay", result)
-        label = f"{planner} on {getattr(track, 'name', track_name or 'track')}, {max_time_s:g} s"
-        return self.add(label, replay)
-
-
-def _closed_loop_drive():
-    try:
-        from nearlimits.core.closed_loop import drive
-    except ImportError:
-        return None
-    return drive
+def track_choices(runtime: Runtime | None) -> dict[str, str]:
+    """Dropdown label -> track id of every shipped and uploaded circuit of the runtime's store."""
+    if runtime is None:
+        return {}
+    return {(name if source == "shipped" else f"{name} (uploaded, {tid})"): tid
+            for tid, name, source, _ in runtime.tracks.entries()}
 
 
 class CircuitScene:
@@ -282,9 +68,9 @@ class CircuitScene:
             v, f = track_surface(track)
             self.scene.add_mesh_simple(f"{r}/track/surface", vertices=v.astype(np.float32), faces=f, color=(70, 72, 78), side="double", cast_shadow=False, receive_shadow=False)
             for name, edge, color in (("left", track.left_edge, (235, 235, 235)), ("right", track.right_edge, (220, 60, 60))):
-                self.scene.add_line_segments(f"{r}/track/{name}", points=_polyline_segments(np.asarray(edge), 0.03, True), colors=color, thickness=2.0, thickness_units="screen")
+                self.scene.add_line_segments(f"{r}/track/{name}", points=polyline_segments(np.asarray(edge), 0.03, True), colors=color, thickness=2.0, thickness_units="screen")
             centre = np.column_stack([track.x_m, track.y_m])
-            self.scene.add_line_segments(f"{r}/track/centre", points=_polyline_segments(centre, 0.02, True)[::2], colors=(150, 150, 150), thickness=1.0, thickness_units="screen")
+            self.scene.add_line_segments(f"{r}/track/centre", points=polyline_segments(centre, 0.02, True)[::2], colors=(150, 150, 150), thickness=1.0, thickness_units="screen")
             xy = np.vstack([track.left_edge, track.right_edge])
         else:
             xy = np.vstack([np.column_stack([rp.x_m, rp.y_m]) for rp in replays]) if replays else np.zeros((1, 2))
@@ -313,32 +99,22 @@ class CircuitScene:
 
 
 class CircuitPanel:
-    """One tab's circuit controls, its playback clock and its scene."""
+    """One tab's circuit controls, its playback clock and its scene.
 
-    def __init__(self, gui, scene, store: ReplayStore, visible: bool = True, root: str = "/circuit", container=None):
+    ``runtime`` (a :class:`~nearlimits.services.Runtime`) enables the Drive button and the track
+    list (shipped and uploaded circuits); without one the panel only plays the store's replays.
+    """
+
+    def __init__(self, gui, scene, store: ReplayStore, visible: bool = True, root: str = "/circuit", container=None,
+                 runtime: Runtime | None = None):
         self.store = store
+        self.runtime = runtime
         self.container = container
         self.view = CircuitScene(scene, root, visible)
         self.scene = scene
         self.root = root
-        # Build the controls inside the tab's folder; later rebuilds (the charts) re-enter it.
-        with self._context():
-            names = store.names()
-            opts = names or (NONE,)
-            self.replay_a = gui.add_dropdown("Replay", options=opts, initial_value=opts[0])
-            self.replay_b = gui.add_dropdown("Side by side with", options=(NONE,) + names, initial_value=names[1] if len(names) > 1 else NONE)
-            self.play = gui.add_checkbox("Playing", initial_value=True)
-            self.speed = gui.add_dropdown("Playback speed", options=SPEEDS, initial_value="1x")
-            self.time = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.05, initial_value=0.0)
-            self.follow = gui.add_checkbox("Follow car", initial_value=True)
-            self.info = gui.add_markdown("")
-            self.plot_speed = gui.add_uplot((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}), title="speed v_x [m/s]", aspect=1.6, scales=_PLAIN_X)
-            self.plot_ay = gui.add_uplot((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}), title="lateral acceleration a_y [m/s²]", aspect=1.6, scales=_PLAIN_X)
-            self.planner = gui.add_dropdown("Planner", options=("2DI", "kinematic", "both"), initial_value="both")
-            self.drive_time = gui.add_slider("Simulated time [s]", min=5.0, max=120.0, step=5.0, initial_value=20.0)
-            self.drive_button = gui.add_button("Drive (closed loop)", disabled=not store.can_drive)
-            self.progress = gui.add_progress_bar(0.0, visible=False)
         self.gui = gui
+        self._build_controls(gui)
         self._lock = threading.Lock()
         self._t = 0.0
         self._closed = False
@@ -348,19 +124,49 @@ class CircuitPanel:
         self._plan_shown: list[int | None] = []
         self._last_trail = 0.0
         self._last_slider = 0.0
-        self._cancel = threading.Event()
+        self.job: Job | None = None
+        """The drive job this tab submitted last (a Runtime job: GET /api/jobs lists it)."""
+        self._drive_thread: threading.Thread | None = None
         self.frames_drawn = 0
         """Car pose updates sent (for tests)."""
         self.replay_a.on_update(lambda _e: self._load())
         self.replay_b.on_update(lambda _e: self._load())
         self.time.on_update(self._scrub)
-        self.drive_button.on_click(lambda _e: threading.Thread(target=self._drive, daemon=True).start())
+        self.drive_button.on_click(lambda _e: self.drive())
+        self.cancel_button.on_click(lambda _e: self.cancel_drive())
         store.listeners.append(self._store_changed)
+        if runtime is not None:
+            runtime.tracks.listeners.append(self._tracks_changed)
         self._load()
         self._thread = threading.Thread(target=self._clock, name="nearlimits-replay", daemon=True)
         self._thread.start()
 
-    # -- state changes -----------------------------------------------------------------------
+    def _build_controls(self, gui) -> None:
+        # Build the controls inside the tab's folder; later rebuilds (the charts) re-enter it.
+        names = self.store.names()
+        opts = names or (NONE,)
+        tracks = track_choices(self.runtime) or {NONE: ""}
+        first_track = next((label for label, tid in tracks.items() if tid == DEFAULT_TRACK_ID), next(iter(tracks)))
+        blank = (np.zeros(2), np.zeros(2))
+        axes = ({"label": "t [s]"}, {"label": "-"})
+        with self._context():
+            self.replay_a = gui.add_dropdown("Replay", options=opts, initial_value=opts[0])
+            self.replay_b = gui.add_dropdown("Side by side with", options=(NONE,) + names,
+                                             initial_value=names[1] if len(names) > 1 else NONE)
+            self.play = gui.add_checkbox("Playing", initial_value=True)
+            self.speed = gui.add_dropdown("Playback speed", options=SPEEDS, initial_value="1x")
+            self.time = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.05, initial_value=0.0)
+            self.follow = gui.add_checkbox("Follow car", initial_value=True)
+            self.info = gui.add_markdown("")
+            self.plot_speed = gui.add_uplot(blank, axes, title="speed v_x [m/s]", aspect=1.6, scales=_PLAIN_X)
+            self.plot_ay = gui.add_uplot(blank, axes, title="lateral acceleration a_y [m/s²]", aspect=1.6, scales=_PLAIN_X)
+            self.track = gui.add_dropdown("Track", options=tuple(tracks), initial_value=first_track)
+            self.planner = gui.add_dropdown("Planner", options=tuple(PLANNER_CHOICES), initial_value="both")
+            self.drive_time = gui.add_slider("Simulated time [s]", min=5.0, max=120.0, step=5.0, initial_value=20.0)
+            self.drive_button = gui.add_button("Drive (closed loop)", disabled=self.runtime is None)
+            self.cancel_button = gui.add_button("Cancel drive", disabled=True)
+            self.progress = gui.add_progress_bar(0.0, visible=False)
+            self.drive_status = gui.add_markdown("")
 
     def _context(self):
         return self.container if self.container is not None else _nullcontext()
@@ -382,12 +188,23 @@ class CircuitPanel:
         self._thread.join(timeout_s)
 
     def close(self) -> None:
+        """Stop the clock, cancel this tab's drive job and stop following the stores."""
         self._closed = True
-        self._cancel.set()
-        try:
-            self.store.listeners.remove(self._store_changed)
-        except ValueError:
-            pass
+        self.cancel_drive()
+        for listeners, cb in ((self.store.listeners, self._store_changed),
+                              (self.runtime.tracks.listeners if self.runtime else [], self._tracks_changed)):
+            try:
+                listeners.remove(cb)
+            except ValueError:
+                pass
+
+    def _tracks_changed(self) -> None:
+        """An upload: offer it in the track list (keeping the current choice)."""
+        current = self.track.value
+        tracks = track_choices(self.runtime)
+        self.track.options = tuple(tracks)
+        if current in tracks:
+            self.track.value = current
 
     def _store_changed(self) -> None:
         names = self.store.names()
@@ -412,7 +229,7 @@ class CircuitPanel:
             replays = self._selected()
             self._replays = replays
             self._plan_shown = [None] * len(replays)
-            track = self.store.track(replays[0].track) if replays else self.store.track(None)
+            track = self.store.track_of(replays[0] if replays else None)
             self.view.draw_track(track, replays)
             self.view.draw_replays(replays)
             duration = max((rp.duration_s for rp in replays), default=1.0)
@@ -456,27 +273,61 @@ class CircuitPanel:
             self._t = v
             self._draw_frame(force=True)
 
-    def _drive(self) -> None:
-        planners = {"2DI": ("2di",), "kinematic": ("kinematic",), "both": ("2di", "kinematic")}[str(self.planner.value)]
-        track_name = self._replays[0].track if self._replays else None
-        self.drive_button.disabled = True
-        self.progress.visible = True
-        made = []
-        try:
-            for k, name in enumerate(planners):
-                def progress(f: float, k=k) -> None:
-                    self.progress.value = 100.0 * (k + float(f)) / len(planners)
+    # -- driving (a Runtime job) --------------------------------------------------------------
 
-                t0 = time.perf_counter()
-                rp = self.store.drive(name, track_name, float(self.drive_time.value), progress=progress, cancel=self._cancel.is_set)
-                made.append((rp, time.perf_counter() - t0))
-            self.replay_a.value = made[0][0].name
-            self.replay_b.value = made[1][0].name if len(made) > 1 else NONE
-            self.info.content = "Drove " + "; ".join(f"{rp.name} in {dt:.1f} s of compute" for rp, dt in made)
-        except Exception as exc:
-            self.info.content = f"**Drive failed:** {exc}"
+    def drive(self) -> Job | None:
+        """Submit a drive job for the chosen track, planner(s) and simulated time, then follow it on
+        a thread of this tab. Returns the job, or None when it was refused (the panel says why)."""
+        if self.runtime is None or self._closed:
+            return None
+        planners = PLANNER_CHOICES[str(self.planner.value)]
+        try:
+            track = self.runtime.tracks.load(track_choices(self.runtime)[str(self.track.value)])
+            inputs = DriveInputs(track=track, planner=planners[0], max_time_s=float(self.drive_time.value))
+            job = self.runtime.submit_compare(inputs) if len(planners) > 1 else self.runtime.submit_drive(inputs)
+        except QueueFull as exc:  # the API's 429, in the panel
+            self.drive_status.content = f"**Drive refused:** jobs: {exc}"
+            return None
+        except (NearLimitsError, KeyError) as exc:
+            self.drive_status.content = f"**Drive refused:** {exc}"
+            return None
+        self.job = job
+        self.drive_button.disabled = True
+        self.cancel_button.disabled = False
+        self.progress.value = 0.0
+        self.progress.visible = True
+        self.drive_status.content = f"Drive job {job.id[:8]} queued ({job.kind}, {', '.join(planners)})"
+        self._drive_thread = threading.Thread(target=self._follow, args=(job,), name="nearlimits-drive-job", daemon=True)
+        self._drive_thread.start()
+        return job
+
+    def cancel_drive(self) -> None:
+        """Cancel this tab's drive job (queued or running), as DELETE /api/jobs/{id} would."""
+        job = self.job
+        if job is not None and self.runtime is not None:
+            self.runtime.jobs.cancel(job.id)
+
+    def _follow(self, job: Job) -> None:
+        t0 = time.perf_counter()
+        while job.status in ("queued", "running") and not self._closed:
+            self.progress.value = 100.0 * job.progress
+            time.sleep(JOB_POLL_S)
+        while job.status in ("queued", "running"):  # tab closed: the job was cancelled, let it stop
+            time.sleep(JOB_POLL_S)
+        try:
+            if job.status == "succeeded":
+                made = [e.name for e in self.runtime.replays.for_job(job.id)]
+                if made and not self._closed:
+                    self.replay_a.value = made[0]
+                    self.replay_b.value = made[1] if len(made) > 1 else NONE
+                self.drive_status.content = f"Drove {'; '.join(made)} in {time.perf_counter() - t0:.1f} s of compute"
+            elif job.status == "failed":
+                self.drive_status.content = f"**Drive failed:** {job.error}"
+            else:
+                self.drive_status.content = "Drive cancelled."
         finally:
             self.drive_button.disabled = False
+            self.cancel_button.disabled = True
             self.progress.visible = False
 
     # -- the clock ----------------------------------------------------------------------------
@@ -527,7 +378,7 @@ class CircuitPanel:
                 _, px, py, _pv = rp.plans[p]
                 if len(px) >= 2:
                     pts = np.column_stack([px, py]).astype(float)
-                    self.view.dynamic[f"plan{k}"] = self.scene.add_line_segments(f"{self.root}/plan{k}", points=_polyline_segments(pts, 0.3, False), colors=CAR_COLORS[k % 2], thickness=4.0, thickness_units="screen")
+                    self.view.dynamic[f"plan{k}"] = self.scene.add_line_segments(f"{self.root}/plan{k}", points=polyline_segments(pts, 0.3, False), colors=CAR_COLORS[k % 2], thickness=4.0, thickness_units="screen")
         if refresh_trail:
             self._last_trail = now
             texts.append(f"Trail colour: speed, purple 0 … yellow {vmax:.0f} m/s. Thick line: the plan in force.")

@@ -7,28 +7,29 @@ Per browser tab an :class:`EnvelopePanel` owns its sliders (client.gui) and its 
 (client.scene); sampling runs on the panel's own worker thread, never on viser's callback
 thread, so the page stays live while 2x10^4 rollouts run. A slider move is debounced, then a
 coarse cloud (COARSE_SAMPLES) is drawn first and the full one replaces it; each says how long it
-took.
+took. Sampling goes through the Runtime's :class:`~nearlimits.services.Envelopes` (one cache with
+the API, and chunks of the same seed's stream, so the cloud is the API's for the same query).
 """
 
 from __future__ import annotations
 
-import collections
-import dataclasses
 import io
 import threading
 import time
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from nearlimits.core import preset
+from nearlimits.core.approximation import paper_approximation
+from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, EnvelopeResult, Envelopes
 
 from . import _scene
 
 SCENE_SCALE = 0.1
 """Scene units per m/s^2 (and per rad/s^2 along a_psi)."""
-COARSE_SAMPLES = 2_000
-"""Sample count of the fast first answer after a slider move."""
-DEFAULT_SAMPLES = 20_000
-"""Sample count of the full answer."""
 DEBOUNCE_S = 0.12
 """Quiet time after the last slider event before sampling starts, s."""
 COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw acceleration")
@@ -36,32 +37,6 @@ COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw 
 APSI_BOX_RADPS2 = 40.0
 """|a_psi| bound added to the approximation's half-spaces so the drawn solid is closed even for an
 approximation without a_psi rows, rad/s^2 (far outside the paper's polytope, |a_psi| < 10)."""
-
-Sampler = Callable[..., Any]
-"""sample_envelope(vehicle, vx_mps, vy_mps=, mu=, n_samples=, seed=) -> EnvelopeSamples."""
-
-
-def default_sampler() -> Sampler:
-    """The project's envelope sampler (nearlimits.core.envelope.sample_envelope)."""
-    from nearlimits.core.envelope import sample_envelope
-
-    return sample_envelope
-
-
-def hull_3d(accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Convex hull (vertices, faces) of the cloud, via nearlimits.core.geometry."""
-    try:
-        from nearlimits.core.geometry import convex_hull_3d
-    except ImportError:  # geometry module not installed yet: qhull directly gives the same hull
-        from scipy.spatial import ConvexHull
-
-        h = ConvexHull(np.asarray(accel, dtype=float))
-        used = np.unique(h.simplices)
-        remap = np.full(len(accel), -1)
-        remap[used] = np.arange(len(used))
-        return np.asarray(accel, dtype=float)[used], remap[h.simplices]
-    return convex_hull_3d(accel)
-
 
 # --------------------------------------------------------------------------------------------
 # Pure geometry and colouring (tested without a browser)
@@ -95,9 +70,6 @@ def approximation_mesh(approx, vx_mps: float, n_ellipse: int = 72) -> tuple[np.n
     Built by intersecting the half-spaces (scipy's HalfspaceIntersection, from the Chebyshev
     centre, the point deepest inside) and taking the hull of the corners.
     """
-    from scipy.optimize import linprog
-    from scipy.spatial import ConvexHull, HalfspaceIntersection
-
     hs = approximation_halfspaces(approx, vx_mps, n_ellipse)
     normals, offsets = hs[:, :3], hs[:, 3]
     # max r  s.t.  n_i . x + r |n_i| <= -c_i  (|n_i| = 1 after normalisation)
@@ -122,8 +94,6 @@ def approximation_mesh(approx, vx_mps: float, n_ellipse: int = 72) -> tuple[np.n
 
 def shadow_polygon(points_2d: np.ndarray) -> np.ndarray:
     """Closed convex outline (k+1, 2) of 2D points: a convex solid's projection is this outline."""
-    from scipy.spatial import ConvexHull
-
     p = np.asarray(points_2d, dtype=float)
     h = ConvexHull(p)
     ring = p[h.vertices]
@@ -209,153 +179,6 @@ def projection_image(accel: np.ndarray, colors: np.ndarray, approx_vertices: np.
 
 
 # --------------------------------------------------------------------------------------------
-# Shared result cache and sampling
-
-
-@dataclasses.dataclass(frozen=True)
-class EnvelopeQuery:
-    """One sampling condition (what the sliders say)."""
-
-    vehicle: str
-    vx_mps: float
-    vy_mps: float
-    mu: float
-    n_samples: int
-    seed: int = 0
-
-
-@dataclasses.dataclass(frozen=True)
-class EnvelopeResult:
-    """Samples plus their hull, with how long each step took (s)."""
-
-    query: EnvelopeQuery
-    samples: Any
-    hull_vertices: np.ndarray
-    hull_faces: np.ndarray
-    sample_time_s: float
-    hull_time_s: float
-
-
-class EnvelopeCache:
-    """Thread-safe LRU of results shared by every tab; one sampling at a time on this machine."""
-
-    def __init__(self, sampler: Sampler | None = None, vehicles: Callable[[str], Any] | None = None, size: int = 256):
-        self._sampler = sampler
-        self._vehicles = vehicles
-        self._size = size
-        self._lock = threading.Lock()
-        self._compute_lock = threading.Lock()
-        self._items: collections.OrderedDict[EnvelopeQuery, EnvelopeResult] = collections.OrderedDict()
-
-    def _vehicle(self, name: str):
-        if self._vehicles is not None:
-            return self._vehicles(name)
-        from nearlimits.core import preset
-
-        return preset(name)
-
-    def cached(self, q: EnvelopeQuery) -> EnvelopeResult | None:
-        with self._lock:
-            return self._items.get(q)
-
-    def nearest(self, q: EnvelopeQuery) -> EnvelopeResult | None:
-        """The cached result closest to q (same vehicle; distance in v_x/35, v_y/8, mu units)."""
-        with self._lock:
-            items = [r for k, r in self._items.items() if k.vehicle == q.vehicle]
-        if not items:
-            return None
-
-        def dist(r: EnvelopeResult) -> float:
-            k = r.query
-            return abs(k.vx_mps - q.vx_mps) / 35.0 + abs(k.vy_mps - q.vy_mps) / 8.0 + abs(k.mu - q.mu) - 1e-9 * k.n_samples
-
-        return min(items, key=dist)
-
-    def put(self, result: EnvelopeResult) -> None:
-        with self._lock:
-            self._items[result.query] = result
-            while len(self._items) > self._size:
-                self._items.popitem(last=False)
-
-    def get(self, q: EnvelopeQuery, progress: Callable[[float], None] | None = None) -> EnvelopeResult:
-        with self._lock:
-            if q in self._items:
-                self._items.move_to_end(q)
-                return self._items[q]
-        with self._compute_lock:
-            with self._lock:
-                if q in self._items:
-                    return self._items[q]
-            sampler = self._sampler or default_sampler()
-            t0 = time.perf_counter()
-            samples = sampler(self._vehicle(q.vehicle), q.vx_mps, vy_mps=q.vy_mps, mu=q.mu, n_samples=q.n_samples, seed=q.seed, progress=progress)
-            t1 = time.perf_counter()
-            hv, hf = hull_3d(np.asarray(samples.accel, dtype=float))
-            t2 = time.perf_counter()
-        result = EnvelopeResult(q, samples, np.asarray(hv, dtype=float), _scene.outward_faces(hv, hf), t1 - t0, t2 - t1)
-        with self._lock:
-            self._items[q] = result
-            while len(self._items) > self._size:
-                self._items.popitem(last=False)
-        return result
-
-
-@dataclasses.dataclass(frozen=True)
-class MergedSamples:
-    """Samples of several seeded chunks of one condition, stacked (same fields the view reads)."""
-
-    accel: np.ndarray
-    controls: np.ndarray
-    vx_mps: float
-    vy_mps: float
-    mu: float
-    seeds: tuple[int, ...]
-
-
-def merge_results(query: EnvelopeQuery, parts: list[EnvelopeResult]) -> EnvelopeResult:
-    """One result from chunks of the same condition; the hull of a union is the hull of the
-    chunks' hull vertices, so it costs a hull of a few hundred points, not of every sample."""
-    if len(parts) == 1:
-        return dataclasses.replace(parts[0], query=query)
-    accel = np.concatenate([np.asarray(p.samples.accel, dtype=float) for p in parts])
-    controls = np.concatenate([np.asarray(p.samples.controls, dtype=float) for p in parts])
-    hv, hf = hull_3d(np.concatenate([p.hull_vertices for p in parts]))
-    samples = MergedSamples(accel, controls, query.vx_mps, query.vy_mps, query.mu, tuple(p.query.seed for p in parts))
-    return EnvelopeResult(
-        query, samples, np.asarray(hv, dtype=float), _scene.outward_faces(hv, hf),
-        sum(p.sample_time_s for p in parts), sum(p.hull_time_s for p in parts),
-    )
-
-
-def chunked_result(cache: "EnvelopeCache", query: EnvelopeQuery, chunk: int, on_chunk=None, progress=None) -> EnvelopeResult | None:
-    """The result for ``query`` sampled as ceil(n / chunk) chunks of ``chunk`` samples.
-
-    Chunk k uses seed ``query.seed * 1000 + k`` (reproducible; the cloud is the same in every tab
-    but not point-for-point the one a single sample_envelope(n, seed) call draws). All chunks
-    have one compiled shape. ``on_chunk(k, n_chunks, merged_so_far)`` returning False stops early
-    (returns None); the complete result is cached under ``query``.
-    """
-    done = cache.cached(query)
-    if done is not None:
-        return done
-    chunk = max(1, min(chunk, query.n_samples))
-    n_chunks = -(-query.n_samples // chunk)
-    parts: list[EnvelopeResult] = []
-    for k in range(n_chunks):
-        size = min(chunk, query.n_samples - k * chunk)
-        stage = "coarse" if k == 0 and n_chunks > 1 else ("full" if k == n_chunks - 1 else "partial")
-        q = dataclasses.replace(query, n_samples=size, seed=query.seed * 1000 + k)
-        parts.append(cache.get(q, progress=progress(stage) if progress else None))
-        last = k == n_chunks - 1
-        merged = merge_results(query if last else dataclasses.replace(query, n_samples=(k + 1) * chunk), parts)
-        if last:
-            cache.put(merged)
-        if on_chunk is not None and on_chunk(k, n_chunks, merged) is False:
-            return None
-    return merged
-
-
-# --------------------------------------------------------------------------------------------
 # Scene and per-tab panel
 
 
@@ -387,7 +210,7 @@ class EnvelopeScene:
                 f"{self.root}/hull_wire", points=seg, colors=(90, 90, 90), thickness=1.0, thickness_units="screen", visible=show_hull
             )
             self.hull = self.scene.add_mesh_simple(
-                f"{self.root}/hull", vertices=(hull_v * s).astype(np.float32), faces=hull_f, color=(160, 160, 170),
+                f"{self.root}/hull", vertices=(hull_v * s).astype(np.float32), faces=np.asarray(hull_f, np.uint32), color=(160, 160, 170),
                 opacity=0.12, side="double", flat_shading=True, cast_shadow=False, receive_shadow=False, visible=show_hull,
             )
         if approx_mesh is not None:
@@ -403,10 +226,9 @@ class EnvelopeScene:
 class EnvelopePanel:
     """One tab's envelope controls, worker thread and scene."""
 
-    def __init__(self, gui, scene, cache: EnvelopeCache, vehicles: tuple[str, ...] = ("berline",), approximation=None, coarse_samples: int = COARSE_SAMPLES, root: str = "/envelope"):
-        from nearlimits.core.approximation import paper_approximation
-
-        self.cache = cache
+    def __init__(self, gui, scene, envelopes: Envelopes, vehicles: tuple[str, ...] = ("berline",), approximation=None,
+                 coarse_samples: int = COARSE_SAMPLES, root: str = "/envelope"):
+        self.envelopes = envelopes
         self.approximation = approximation or paper_approximation()
         self.coarse_samples = coarse_samples
         self.view = EnvelopeScene(scene, root)
@@ -449,7 +271,9 @@ class EnvelopePanel:
         self.request()
 
     def query(self, n_samples: int) -> EnvelopeQuery:
-        return EnvelopeQuery(str(self.vehicle.value), float(self.vx.value), float(self.vy.value), float(self.mu.value), int(n_samples))
+        """What the sliders say, for ``n_samples`` samples of seed 0 (the API's default seed)."""
+        return EnvelopeQuery(preset(str(self.vehicle.value)), float(self.vx.value), float(self.vy.value),
+                             float(self.mu.value), int(n_samples))
 
     def request(self, recolour_only: bool = False) -> None:
         """Called from viser's callback thread: just note the request; the worker does the work."""
@@ -516,17 +340,17 @@ class EnvelopePanel:
         n_full = int(self.n.value)
         t_start = time.perf_counter()
         full_query = self.query(n_full)
-        done = self.cache.cached(full_query)
+        done = self.envelopes.cached(full_query)
         if done is not None:
             self._show(done, "full", t_start, cached=True)
             return
         # Nothing exact yet: the nearest condition already computed shows at once (labelled as
         # such) while this one is sampled.
-        near = self.cache.nearest(full_query)
+        near = self.envelopes.nearest(full_query)
         if near is not None and near is not self._current:
             self._show(near, "nearest computed condition (preview)", t_start, cached=True)
-        # The full cloud is sampled in seeded chunks (see chunked_result): the first chunk is the
-        # coarse answer, later chunks thicken the cloud on screen, nothing is sampled twice, and
+        # The full cloud is sampled in chunks of the seed's stream (Envelopes.progressive): the first
+        # chunk is the coarse answer, later chunks thicken the cloud on screen, nothing is sampled twice, and
         # a slider move is picked up after at most one chunk (~1 s on 2 CPU cores).
         def on_chunk(k: int, n_chunks: int, merged: EnvelopeResult) -> bool:
             if self._stale(generation):
@@ -538,7 +362,10 @@ class EnvelopePanel:
                 self._show(merged, stage, t_start)
             return True
 
-        if chunked_result(self.cache, full_query, self.coarse_samples, on_chunk, progress=lambda stage: self._progress(stage, generation)) is None:
+        def progress(stage: str) -> Callable[[float], None]:
+            return self._progress(stage, generation)
+
+        if self.envelopes.progressive(full_query, self.coarse_samples, on_chunk, progress) is None:
             with self._cond:
                 self._needs_sampling = True  # interrupted: whatever comes next must finish the job
 
@@ -551,7 +378,7 @@ class EnvelopePanel:
 
     def _show(self, result: EnvelopeResult, stage: str, t_start: float, cached: bool = False) -> None:
         self.progress_note.content = ""
-        accel = np.asarray(result.samples.accel, dtype=float)
+        accel = result.accel
         colors, legend = point_colors(result.samples, str(self.color.value))
         mesh = approximation_mesh(self.approximation, result.query.vx_mps)
         n = len(accel)

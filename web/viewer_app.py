@@ -1,18 +1,23 @@
 """The viser application: one server, and for every browser tab its own controls and scene.
 
 Everything a tab sees lives in ``client.gui`` / ``client.scene`` (built in on_client_connect), so
-two tabs keep their own slider state and their own cloud or replay. What is shared across tabs is
-only what is expensive and identical: the envelope result cache and the replay store.
+two tabs keep their own slider state and their own cloud or replay. What is shared across tabs,
+and with the API, is the :class:`~nearlimits.services.Runtime` handed in: its envelope cache, its
+job manager (the Drive button), its track store and its replay registry.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
-from typing import Any, Callable
+from typing import Any
 
-from .circuit_view import CircuitPanel, ReplayStore
-from .envelope_view import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeCache, EnvelopePanel, EnvelopeQuery, Sampler, chunked_result
+from nearlimits.core import PRESETS, NearLimitsError, preset
+from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, Runtime
+
+from .circuit_view import CircuitPanel
+from .envelope_view import EnvelopePanel
+from .replays import ReplayStore
 
 log = logging.getLogger("nearlimits.viewer")
 
@@ -28,26 +33,19 @@ class ViewerApp:
 
     def __init__(
         self,
+        runtime: Runtime,
         host: str = "127.0.0.1",
         port: int = 8080,
         *,
-        sampler: Sampler | None = None,
         vehicles: tuple[str, ...] | None = None,
-        replays: ReplayStore | None = None,
-        track_loader: Callable[[str | None], Any] | None = None,
-        drive: Callable[..., Any] | None = None,
         coarse_samples: int = COARSE_SAMPLES,
         label: str = "nearlimits",
     ):
-        import viser
+        import viser  # heavy and optional: only when a viewer starts
 
-        if vehicles is None:
-            from nearlimits.core import PRESETS
-
-            vehicles = tuple(PRESETS)
-        self.vehicles = vehicles
-        self.cache = EnvelopeCache(sampler)
-        self.replays = replays if replays is not None else ReplayStore(track_loader=track_loader, drive=drive)
+        self.runtime = runtime
+        self.vehicles = vehicles if vehicles is not None else tuple(PRESETS)
+        self.replays = ReplayStore(runtime.replays, track_loader=self._track)
         self.coarse_samples = coarse_samples
         self.requested_port = int(port)
         self.server = viser.ViserServer(host=host, port=port, label=label, verbose=False)
@@ -62,15 +60,22 @@ class ViewerApp:
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
 
+    def _track(self, name: str | None):
+        """The Track a replay names (a shipped name, an id or a file), through the runtime's store."""
+        try:
+            return self.runtime.tracks.resolve(name)
+        except NearLimitsError:
+            return None
+
     def warm_up(self, vehicle: str | None = None, vx_mps: float = 20.0) -> threading.Thread:
         """Sample the default condition once in the background so JIT compilation (a few seconds
         on first use of each sample count) is done before the first tab asks."""
-        name = vehicle or self.vehicles[0]
+        query = EnvelopeQuery(preset(vehicle or self.vehicles[0]), vx_mps, 0.0, 1.0, DEFAULT_SAMPLES)
 
         def run() -> None:
             try:
-                chunked_result(self.cache, EnvelopeQuery(name, vx_mps, 0.0, 1.0, DEFAULT_SAMPLES), self.coarse_samples)
-            except Exception as exc:  # a warm-up failure must not stop the server
+                self.runtime.envelopes.progressive(query, self.coarse_samples)
+            except Exception as exc:  # noqa: BLE001 - a warm-up failure must not stop the server
                 log.warning("envelope warm-up failed: %s", exc)
 
         t = threading.Thread(target=run, name="nearlimits-warmup", daemon=True)
@@ -85,9 +90,11 @@ class ViewerApp:
         view = gui.add_dropdown("View", options=VIEWS, initial_value=VIEWS[0])
         env_folder = gui.add_folder("Envelope")
         with env_folder:
-            envelope = EnvelopePanel(gui, client.scene, self.cache, self.vehicles, coarse_samples=self.coarse_samples)
+            envelope = EnvelopePanel(gui, client.scene, self.runtime.envelopes, self.vehicles,
+                                     coarse_samples=self.coarse_samples)
         circ_folder = gui.add_folder("Circuit", visible=False)
-        circuit = CircuitPanel(gui, client.scene, self.replays, visible=False, container=circ_folder)
+        circuit = CircuitPanel(gui, client.scene, self.replays, visible=False, container=circ_folder,
+                               runtime=self.runtime)
         session = {"client": client, "view": view, "envelope": envelope, "circuit": circuit}
 
         def show(_event=None) -> None:
@@ -128,4 +135,5 @@ class ViewerApp:
         # rethrown") if it exits while one runs in a daemon thread: let the warm-up finish.
         if self._warmup is not None:
             self._warmup.join(180.0)
+        self.replays.close()
         self.server.stop()

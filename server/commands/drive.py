@@ -4,58 +4,24 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from nearlimits.server.io import load_obstacles, load_track
+from .progress import progress_bar
 
-from nearlimits.core.planners import PLANNER_NAMES as PLANNERS
-
-
-def default_obstacles(track, count: int = 3):
-    """Obstacles for ``compare``: the shipped file for this track if there is one, otherwise discs
-    of radius 1 m on the centreline, spread over the lap (starting 300 m in)."""
-    from nearlimits.core.planners import Obstacle
-    from nearlimits.server.io import data_path
-
-    p = data_path("obstacles", f"{track.name.lower()}-obstacles.json")
-    if p.exists():
-        return load_obstacles(p)
-    L = track.length_m
-    return tuple(Obstacle(300.0 + i * (L - 300.0) / count, 0.0, 1.0) for i in range(count))
-
-
-class _Bar:
-    """A one-line progress bar on stderr (only when it is a terminal, or when forced)."""
-
-    def __init__(self, label: str, enabled: bool | None = None):
-        self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.t0 = time.perf_counter()
-        self.last = -1
-
-    def __call__(self, fraction: float) -> None:
-        pct = int(100 * fraction)
-        if not self.enabled or pct == self.last:
-            return
-        self.last = pct
-        filled = pct * 30 // 100
-        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {pct:3d}% {time.perf_counter() - self.t0:6.1f} s")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+PAPER_TABLE_I = {"2di": {"avg_compute_ms": 59.8, "rms_lateral_error_m": 0.25, "max_lateral_error_m": 0.70},
+                 "kinematic": {"avg_compute_ms": 57.8, "rms_lateral_error_m": 0.16, "max_lateral_error_m": 0.95}}
+"""The paper's Table I (Spielberg, with obstacles), written beside ours."""
 
 
 def _check_planner(planner: str) -> str:
     from nearlimits.core import ParameterError
+    from nearlimits.core.planners import PLANNER_NAMES
 
-    if planner not in PLANNERS:
-        raise ParameterError("planner", f"must be one of {', '.join(PLANNERS)}, got {planner!r}")
+    if planner not in PLANNER_NAMES:
+        raise ParameterError("planner", f"must be one of {', '.join(PLANNER_NAMES)}, got {planner!r}")
     return planner
 
 
@@ -68,41 +34,43 @@ def _check_laps(laps: int) -> int:
 
 
 def run_compare(track, out_dir: Path, laps: int = 1, segment_m: float | None = None, obstacles=None,
-                vehicle=None, approximation=None, progress_enabled: bool | None = None, **drive_options) -> dict:
-    """Both planners, without and with obstacles: Table I (table1.md, table1.json), Figs. 8 and 9."""
-    from nearlimits.core.closed_loop import drive
-    from nearlimits.server.io import write_json
+                vehicle=None, approximation=None, progress_enabled: bool | None = None) -> dict:
+    """Both planners, without and with obstacles (the compare service, as the API's compare job
+    runs it): Table I (table1.md, table1.json), Figs. 8 and 9, and the four replays."""
+    from nearlimits.services import WorkContext
+    from nearlimits.services.drives import DriveInputs, compare
+    from nearlimits.storage import default_obstacles, write_json, write_text
     from nearlimits.web.drive_figures import compute_time_figure, speed_figure, table1_markdown
 
     if obstacles is None:
         obstacles = default_obstacles(track)
+    enabled = sys.stderr.isatty() if progress_enabled is None else progress_enabled
     rows = []
     for with_obstacles in (False, True):
-        for planner in PLANNERS:
-            bar = _Bar(f"{planner:9s} {'obstacles' if with_obstacles else 'clear    '}", progress_enabled)
-            res = drive(track, planner, vehicle=vehicle, laps=laps, obstacles=obstacles if with_obstacles else (),
-                        approximation=approximation, progress=bar, distance_m=segment_m, **drive_options)
-            bar.close()
-            rows.append({"planner": planner, "obstacles": with_obstacles, "metrics": res.metrics})
-            tag = f"{planner}{'-obstacles' if with_obstacles else ''}"
-            write_json(out_dir / f"replay-{tag}.json", res.replay)
-    out_dir.mkdir(parents=True, exist_ok=True)
+        inputs = DriveInputs(track, vehicle=vehicle, laps=laps, obstacles=tuple(obstacles) if with_obstacles else (),
+                             approximation=approximation, distance_m=segment_m)
+        with progress_bar(f"both planners, {'obstacles' if with_obstacles else 'clear'}", enabled) as bar:
+            result = compare(inputs, WorkContext(on_progress=bar))
+        for planner, run in result["runs"].items():
+            rows.append({"planner": planner, "obstacles": with_obstacles, "metrics": run["metrics"]})
+            write_json(out_dir / f"replay-{planner}{'-obstacles' if with_obstacles else ''}.json", run["replay"])
+    scope = "%d lap(s)" % laps if segment_m is None else "%.0f m segment" % segment_m
+    first = rows[0]["metrics"]
     md = ["# Table I (measured)", "",
-          f"Track {track.name}, {'%d lap(s)' % laps if segment_m is None else '%.0f m segment' % segment_m}, "
-          f"replanning at {rows[0]['metrics']['replan_hz']:g} Hz (deadline {rows[0]['metrics']['deadline_ms']:g} ms), "
+          f"Track {track.name}, {scope}, replanning at {first['replan_hz']:g} Hz (deadline {first['deadline_ms']:g} ms), "
           f"horizon 3 s, step 0.2 s. Lateral error: plant CoM to the executed plan's path.", "",
           table1_markdown(rows)]
-    (out_dir / "table1.md").write_text("\n".join(md), encoding="utf-8")
+    write_text(out_dir / "table1.md", "\n".join(md))
     summary = [{"planner": r["planner"], "obstacles": r["obstacles"],
                 "metrics": {k: v for k, v in r["metrics"].items() if k not in ("speed_profile", "compute_time")}}
                for r in rows]
     write_json(out_dir / "table1.json", {"track": track.name, "laps": laps, "segment_m": segment_m, "rows": summary,
-                                         "paper": {"2di": {"avg_compute_ms": 59.8, "rms_lateral_error_m": 0.25, "max_lateral_error_m": 0.70},
-                                                   "kinematic": {"avg_compute_ms": 57.8, "rms_lateral_error_m": 0.16, "max_lateral_error_m": 0.95}}})
+                                         "paper": PAPER_TABLE_I})
     clear = {r["planner"]: r["metrics"] for r in rows if not r["obstacles"]}
     obst = {r["planner"]: r["metrics"] for r in rows if r["obstacles"]}
-    speed_figure(clear, out_dir / "fig8_speed.png", title=f"Fig. 8: achieved speed on {track.name}, both planners (no obstacles)")
-    compute_time_figure(obst, out_dir / "fig9_compute_time.png", deadline_ms=rows[0]["metrics"]["deadline_ms"],
+    speed_figure(clear, out_dir / "fig8_speed.png",
+                 title=f"Fig. 8: achieved speed on {track.name}, both planners (no obstacles)")
+    compute_time_figure(obst, out_dir / "fig9_compute_time.png", deadline_ms=first["deadline_ms"],
                         title=f"Fig. 9: compute time per replan with {len(obstacles)} obstacles, {track.name}")
     return {"rows": summary, "dir": str(out_dir)}
 
@@ -123,8 +91,10 @@ def register(app: typer.Typer) -> None:
         quiet: bool = typer.Option(False, help="No progress bar."),
     ) -> None:
         """Drive the 9-DoF car round a circuit with an MPC planner; write metrics and a replay log."""
-        from nearlimits.core.closed_loop import drive as run_drive
-        from nearlimits.server.io import load_approximation, load_vehicle, write_json
+        from nearlimits.services import WorkContext
+        from nearlimits.services.drives import DriveInputs
+        from nearlimits.services.drives import drive as run_drive
+        from nearlimits.storage import load_approximation, load_obstacles, load_track, load_vehicle, write_json
 
         _check_planner(planner)
         _check_laps(laps)
@@ -133,14 +103,11 @@ def register(app: typer.Typer) -> None:
         obs = load_obstacles(obstacles) if obstacles is not None else ()
         approx = load_approximation(approximation) if approximation is not None else None
         replay_path = replay if replay is not None else out.with_name(out.stem + ".replay.json")
-        bar = _Bar(f"{planner} on {trk.name}", None if not quiet else False)
-        try:
-            res = run_drive(trk, planner, vehicle=car, laps=laps, obstacles=obs, approximation=approx,
-                            replan_hz=replan_hz, progress=bar, distance_m=segment_m)
-        finally:
-            bar.close()
-        write_json(replay_path, res.replay)
-        metrics = dict(res.metrics, replay_path=str(replay_path))
+        inputs = DriveInputs(trk, planner, car, laps, obs, approx, replan_hz, distance_m=segment_m)
+        with progress_bar(f"{planner} on {trk.name}", not quiet and sys.stderr.isatty()) as bar:
+            res = run_drive(inputs, WorkContext(on_progress=bar))
+        write_json(replay_path, res["replay"])
+        metrics = dict(res["metrics"], replay_path=str(replay_path))
         write_json(out, metrics)
         m = metrics
         lap = f"lap {m['lap_time_s']:.2f} s" if m["lap_time_s"] is not None else f"{m['distance_m']:.0f} m in {m['sim_time_s']:.1f} s"
@@ -161,7 +128,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Both planners with and without obstacles: the paper's Table I and Figs. 8-9."""
         from nearlimits.core import ParameterError
-        from nearlimits.server.io import load_approximation
+        from nearlimits.storage import load_approximation, load_obstacles, load_track
 
         _check_laps(laps)
         if segment_m is not None and not (math.isfinite(segment_m) and segment_m >= 50.0):

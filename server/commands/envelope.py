@@ -3,45 +3,12 @@ convex approximation and the paper's Figs. 2-7."""
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-
-@contextlib.contextmanager
-def _bar(desc: str, enabled: bool = True):
-    """A tqdm bar driven by progress(fraction) callbacks (fraction in [0, 1])."""
-    from tqdm import tqdm
-
-    bar = tqdm(total=1000, desc=desc, unit="‰", disable=not enabled, leave=False,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
-
-    def progress(fraction: float) -> None:
-        bar.update(max(0, int(round(fraction * 1000)) - bar.n))
-
-    try:
-        yield progress
-    finally:
-        bar.close()
-
-
-def _write_npz(path: Path, **arrays) -> None:
-    import numpy as np
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+from .progress import progress_bar
 
 
 def _speeds(text: Optional[str], field: str):
@@ -82,7 +49,7 @@ def run_figures(vehicle, out_dir: Path, n_samples: int, seed: int = 0, workers: 
     from nearlimits.core.approximation import paper_approximation
     from nearlimits.core.fitting import fit_from_samples, ggv_csv
     from nearlimits.core.sweeps import COMPLETE_VY_MPS, FIG2_VX_MPS, FIG3_VY_MPS, FIG4_MU, FIT_VX_MPS, sweep
-    from nearlimits.server.io import write_json
+    from nearlimits.storage import write_json, write_text
     from nearlimits.web import figures
 
     fig6_vx = (10.0, 20.0, 30.0)
@@ -120,7 +87,7 @@ def run_figures(vehicle, out_dir: Path, n_samples: int, seed: int = 0, workers: 
     figures.save(figures.ax_bounds_figure(b["v_mps"], b["ax_min_sampled"], b["ax_max_sampled"], fit.approximation,
                                           paper_approximation()), out_dir / "fig7_ax_bounds.png")
     write_json(out_dir / "approximation.json", fit.to_dict())
-    (out_dir / "ggv.csv").write_text(ggv_csv(fit.approximation))
+    write_text(out_dir / "ggv.csv", ggv_csv(fit.approximation))
     return fit.to_dict()
 
 
@@ -141,14 +108,14 @@ def register(app: typer.Typer) -> None:
         import numpy as np
 
         from nearlimits.core.envelope import sample_envelope
-        from nearlimits.server.io import load_vehicle
+        from nearlimits.storage import load_vehicle, write_npz
 
         car = load_vehicle(vehicle)
         _check_samples(samples)
-        with _bar("sampling", samples >= 20_000) as progress:
+        with progress_bar("sampling", samples >= 20_000) as progress:
             s = sample_envelope(car, vx, vy, mu, samples, seed, horizon, dtype="float64" if double else "float32",
                                 progress=progress)
-        _write_npz(out, accel=s.accel, controls=s.controls, vx_mps=s.vx_mps, vy_mps=s.vy_mps, mu=s.mu, seed=s.seed,
+        write_npz(out, accel=s.accel, controls=s.controls, vx_mps=s.vx_mps, vy_mps=s.vy_mps, mu=s.mu, seed=s.seed,
                    horizon_s=s.horizon_s, dt_s=s.dt_s, vehicle=s.vehicle_name)
         a = s.accel
         typer.echo(f"wrote {out}: {s.n} samples, a_X [{a[:, 0].min():.2f}, {a[:, 0].max():.2f}] m/s^2, "
@@ -169,17 +136,17 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Fit the paper's convex approximation (ellipse, a_X bounds, polytope) to sampled envelopes."""
         from nearlimits.core.fitting import fit_approximation, ggv_csv
-        from nearlimits.server.io import load_vehicle, write_json
+        from nearlimits.storage import load_vehicle, write_json, write_text
 
         car = load_vehicle(vehicle)
         _check_samples(samples)
         _check_workers(workers)
-        with _bar("sweeping") as progress:
+        with progress_bar("sweeping") as progress:
             result = fit_approximation(car, samples, seed, mu, _speeds(vx_sweep, "vx_sweep"), _speeds(vy_sweep, "vy_sweep"),
                                        workers=workers, dask_address=dask, progress=progress)
         write_json(out, result.to_dict())
         if ggv is not None:
-            Path(ggv).write_text(ggv_csv(result.approximation))
+            write_text(ggv, ggv_csv(result.approximation))
         ap = result.approximation
         complete = [q for q in result.quality if q["vy_mps"] == "complete"][0]
         typer.echo(f"wrote {out}: alpha {ap.alpha_mps2:.2f}, beta {ap.beta_mps2:.2f} m/s^2, b {[round(x, 2) for x in ap.b]}, "
@@ -195,11 +162,11 @@ def register(app: typer.Typer) -> None:
         dask: Optional[str] = typer.Option(None, help="Dask scheduler address: run the sweep there."),
     ) -> None:
         """Regenerate the paper's Figs. 2-7 (and the fit behind Figs. 6-7)."""
-        from nearlimits.server.io import load_vehicle
+        from nearlimits.storage import load_vehicle
 
         car = load_vehicle(vehicle)
         _check_samples(samples)
         _check_workers(workers)
-        with _bar("sweeping") as progress:
+        with progress_bar("sweeping") as progress:
             data = run_figures(car, out, samples, seed, workers, dask, progress)
         typer.echo(f"wrote Figs. 2-7 to {out} (alpha {data['alpha']:.2f}, beta {data['beta']:.2f} m/s^2)")

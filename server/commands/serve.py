@@ -40,7 +40,7 @@ def _settings(**overrides):
 def viewer_lines(settings, handle, public_host: str, port: int) -> list[str]:
     """What to print about the 3D views, including viser silently moving off a taken port."""
     if handle is None:
-        return ["3D views: not available (disabled, or nearlimits.server.viewer not installed)"]
+        return ["3D views: not available (disabled with --no-viewer or NEARLIMITS_ENABLE_VIEWER=false)"]
     path = getattr(handle, "url_path", "/viewer/")
     lines = [f"3D views:     http://{public_host}:{port}{path}  (viser itself on port {handle.port})"]
     if handle.port != settings.viewer_port:
@@ -68,7 +68,7 @@ def register(app: typer.Typer) -> None:
                              enable_viewer=False if no_viewer else None)
         _check_port_free(settings.host, settings.port)
         application = create_app(settings)
-        handle = application.state.nearlimits.viewer
+        handle = application.state.viewer
         shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::", "") else settings.host
         typer.echo(f"nearlimits serving on http://{shown}:{settings.port}/  (bound to {settings.host})")
         typer.echo(f"API docs:     http://{shown}:{settings.port}/docs")

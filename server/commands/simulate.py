@@ -67,7 +67,7 @@ def register(app: typer.Typer) -> None:
         single: bool = typer.Option(False, "--float32", help="Integrate in float32 instead of float64."),
     ) -> None:
         """Run one constant-control manoeuvre from the paper's initial state and write the trajectory."""
-        from nearlimits.server.io import load_vehicle, write_json
+        from nearlimits.storage import load_vehicle, write_json
 
         car = load_vehicle(vehicle)
         result = simulate_manoeuvre(car, vx, vy, mu, tf, tr, steer, duration, double=not single)

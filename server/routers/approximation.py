@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import numpy as np
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
 from nearlimits.core.approximation import paper_approximation
+from nearlimits.services import EnvelopeQuery, fits, request_key
+from nearlimits.services.inputs import resolve_approximation, resolve_vehicle
 
-from .. import compute, schemas
-from ..app import state
-from ..cache import request_key
-from .envelope import cached_request, check_limits
+from .. import schemas
+from ..deps import RuntimeDep
 
 router = APIRouter(prefix="/api/approximation", tags=["approximation"])
 
@@ -22,27 +23,27 @@ async def paper() -> schemas.Approximation:
 
 @router.post("/fit", response_model=schemas.JobCreated, status_code=202,
              summary="Fit an approximation over a speed sweep (a job: poll GET /api/jobs/{id})",
-             responses={429: {"model": schemas.ErrorResponse}, 501: {"model": schemas.ErrorResponse}})
-async def fit(req: schemas.FitRequest, request: Request) -> schemas.JobCreated:
-    st = state(request)
-    check_limits(st.settings, req.samples)
-    compute.resolve_vehicle(req.vehicle)
-    compute.core_module("fitting")
-    job = st.jobs.submit("fit", lambda ctx: compute.fit(req, ctx))
+             responses={429: {"model": schemas.ErrorResponse}})
+async def fit(req: schemas.FitRequest, runtime: RuntimeDep) -> schemas.JobCreated:
+    runtime.limits.check_envelope(req.samples)
+    vehicle = resolve_vehicle(req.vehicle)
+    speeds = tuple(float(v) for v in np.linspace(req.v_min, req.v_max, req.speeds))
+    job = runtime.jobs.submit("fit", lambda ctx: fits.fit(vehicle, req.samples, req.seed, req.mu, speeds, ctx,
+                                                         runtime.fitter))
     return schemas.JobCreated(id=job.id, kind=job.kind, status=job.status, url=f"/api/jobs/{job.id}")
 
 
 @router.post("/quality", response_model=schemas.QualityResponse,
-             summary="Share of sampled accelerations an approximation contains (and core.fitting's figures)",
-             responses={501: {"model": schemas.ErrorResponse}})
-async def quality(req: schemas.QualityRequest, request: Request):
-    st = state(request)
-    check_limits(st.settings, req.samples)
-    vehicle = compute.resolve_vehicle(req.vehicle)
-    approx = compute.resolve_approximation(req.approximation)
+             summary="Share of sampled accelerations an approximation contains (and core.fitting's figures)")
+async def quality(req: schemas.QualityRequest, request: Request, runtime: RuntimeDep):
+    runtime.limits.check_envelope(req.samples)
+    vehicle = resolve_vehicle(req.vehicle)
+    approx = resolve_approximation(req.approximation.model_dump() if req.approximation is not None else None)
     key = request_key("quality", {**req.model_dump(exclude={"vehicle", "approximation"}), "vehicle": vehicle.to_dict(),
                                   "approximation": approx.to_dict()})
-    outcome = await cached_request(st, key, lambda ctx: compute.quality(req, ctx), request)
+    query = EnvelopeQuery(vehicle, req.vx, req.vy, req.mu, req.samples, req.seed)
+    outcome = await runtime.cached_request(key, lambda ctx: fits.quality(query, approx, ctx, runtime.sampler),
+                                           request.is_disconnected)
     if outcome is None:
         return Response(status_code=499)
     result, cached = outcome

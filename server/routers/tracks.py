@@ -5,12 +5,12 @@ from __future__ import annotations
 import re
 from typing import Optional
 
-from fastapi import APIRouter, File, Form, Path, Request, UploadFile
+from fastapi import APIRouter, File, Form, Path, UploadFile
 from fastapi.concurrency import run_in_threadpool
 
 from .. import schemas
-from ..app import ApiError, state
-from ..compute import MissingFeature
+from ..deps import RuntimeDep
+from ..errors import ApiError
 
 router = APIRouter(prefix="/api/tracks", tags=["tracks"])
 
@@ -27,37 +27,31 @@ def _detail(track_id: str, name: str, source: str, track) -> schemas.TrackDetail
 
 
 @router.get("", response_model=list[schemas.TrackSummary], summary="Shipped and uploaded circuits")
-async def list_tracks(request: Request) -> list[schemas.TrackSummary]:
-    st = state(request)
+async def list_tracks(runtime: RuntimeDep) -> list[schemas.TrackSummary]:
     out = []
-    for track_id, name, source, _ in st.tracks.entries():
-        try:
-            length = float((await run_in_threadpool(st.tracks.load, track_id)).length_m)
-        except MissingFeature:
-            length = None
+    for track_id, name, source, _ in runtime.tracks.entries():
+        length = float((await run_in_threadpool(runtime.tracks.load, track_id)).length_m)
         out.append(schemas.TrackSummary(id=track_id, name=name, source=source, length_m=length))
     return out
 
 
 @router.get("/{track_id}", response_model=schemas.TrackDetail, summary="Centreline, widths and edges of one circuit",
-            responses={404: {"model": schemas.ErrorResponse}, 501: {"model": schemas.ErrorResponse}})
-async def get_track(request: Request, track_id: str = Path(..., pattern=schemas.TRACK_ID_PATTERN)) -> schemas.TrackDetail:
-    st = state(request)
-    name, source, _ = st.tracks.find(track_id)
-    track = await run_in_threadpool(st.tracks.load, track_id)
+            responses={404: {"model": schemas.ErrorResponse}})
+async def get_track(runtime: RuntimeDep, track_id: str = Path(..., pattern=schemas.TRACK_ID_PATTERN)) -> schemas.TrackDetail:
+    name, source, _ = runtime.tracks.find(track_id)
+    track = await run_in_threadpool(runtime.tracks.load, track_id)
     return _detail(track_id, name, source, track)
 
 
 @router.post("", response_model=schemas.TrackDetail, status_code=201,
              summary="Upload a TUM racetrack-database CSV (x_m,y_m,w_tr_right_m,w_tr_left_m)",
-             responses={413: {"model": schemas.ErrorResponse}, 501: {"model": schemas.ErrorResponse}})
+             responses={413: {"model": schemas.ErrorResponse}})
 async def upload_track(
-    request: Request,
+    runtime: RuntimeDep,
     file: UploadFile = File(..., description="CSV text, UTF-8; the server picks the stored file name"),
     name: Optional[str] = Form(None, max_length=64, description="Display name (default: the uploaded file's stem)"),
 ) -> schemas.TrackDetail:
-    st = state(request)
-    limit = st.settings.max_upload_bytes
+    limit = runtime.limits.max_upload_bytes
     data = await file.read(limit + 1)
     if len(data) > limit:
         raise ApiError(413, "file", f"must be at most {limit} bytes (NEARLIMITS_MAX_UPLOAD_BYTES)")
@@ -67,5 +61,5 @@ async def upload_track(
         raise ApiError(422, "file", "must be UTF-8 text (a TUM CSV: x_m,y_m,w_tr_right_m,w_tr_left_m)") from None
     stem = (file.filename or "track").replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
     display = _PRINTABLE.sub("", (name or stem)).strip()[:64] or "uploaded track"
-    track_id, track = await run_in_threadpool(st.tracks.add, text, display)
+    track_id, track = await run_in_threadpool(runtime.tracks.add, text, display)
     return _detail(track_id, display, "uploaded", track)

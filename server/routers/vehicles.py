@@ -8,9 +8,10 @@ from fastapi import APIRouter, Body, Path
 
 from nearlimits.core import PRESETS, VehicleParams
 
+from nearlimits.services.inputs import resolve_vehicle
+
 from .. import schemas
-from ..app import ApiError
-from ..compute import resolve_vehicle
+from ..errors import ApiError
 
 router = APIRouter(prefix="/api/vehicles", tags=["vehicles"])
 

@@ -1,7 +1,8 @@
-"""A small thread-safe LRU cache for identical envelope and quality requests.
+"""The one result cache: a thread-safe LRU shared by the API, the command line and the viewer.
 
-Keys are canonical JSON of the fully resolved request (vehicle expanded to all its fields), so a
-preset name and the same vehicle given inline share an entry. Values are immutable results.
+Keys are hashable descriptions of fully resolved work: an :class:`~nearlimits.services.envelopes.
+EnvelopeQuery` (frozen, the vehicle expanded to all its parameters, so a preset name and the same
+vehicle given inline share an entry), or a :func:`request_key` digest. Values are immutable results.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ def request_key(kind: str, payload: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-class LRUCache:
+class ResultCache:
     """Least-recently-used mapping with a fixed number of entries (0 disables it)."""
 
     def __init__(self, max_entries: int):
@@ -38,6 +39,11 @@ class LRUCache:
             self.misses += 1
             return None
 
+    def peek(self, key: Hashable) -> Any | None:
+        """The value under ``key`` without counting a hit or refreshing its age."""
+        with self._lock:
+            return self._data.get(key)
+
     def put(self, key: Hashable, value: Any) -> None:
         if self.max_entries <= 0:
             return
@@ -46,6 +52,11 @@ class LRUCache:
             self._data.move_to_end(key)
             while len(self._data) > self.max_entries:
                 self._data.popitem(last=False)
+
+    def items(self) -> list[tuple[Hashable, Any]]:
+        """A snapshot of (key, value), oldest first."""
+        with self._lock:
+            return list(self._data.items())
 
     def __len__(self) -> int:
         with self._lock:

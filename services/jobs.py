@@ -2,7 +2,8 @@
 
 Threads, not processes: the long work is JAX (XLA releases the GIL) and CasADi, a thread can read a
 cancel flag between steps, and results need no pickling. Each pool has ``worker_count`` threads and
-the job queue is bounded (``max_pending_jobs``): beyond it a POST gets 429 rather than piling up.
+the job queue is bounded (``max_pending_jobs``): beyond it a submit raises :class:`QueueFull` (the
+API answers 429, the viewer shows the message) rather than piling up.
 A job that raises is marked failed with its message; it never takes the server down.
 Cancellation is cooperative: the job's ``cancelled()`` (passed to ``drive(cancel=...)``) turns
 true, and ``progress()`` raises :class:`Cancelled` so sampling loops stop at their next report.
@@ -22,8 +23,9 @@ from pathlib import Path
 from typing import Any, Awaitable, Callable, Optional
 
 from nearlimits.core import NearLimitsError
+from nearlimits.storage import write_json
 
-log = logging.getLogger("nearlimits.server.jobs")
+log = logging.getLogger("nearlimits.services.jobs")
 
 
 class Cancelled(Exception):
@@ -37,9 +39,12 @@ class QueueFull(Exception):
 class WorkContext:
     """What a piece of work sees: report progress, ask whether to stop."""
 
-    def __init__(self) -> None:
+    def __init__(self, job_id: str | None = None, on_progress: Callable[[float], None] | None = None) -> None:
         self._cancel = threading.Event()
         self.progress_fraction = 0.0
+        self.job_id = job_id
+        """The job this work runs as (None for request-scoped or command-line work)."""
+        self._on_progress = on_progress
 
     def cancel(self) -> None:
         self._cancel.set()
@@ -54,6 +59,8 @@ class WorkContext:
         except (TypeError, ValueError):
             f = self.progress_fraction
         self.progress_fraction = min(1.0, max(self.progress_fraction, f if f == f else 0.0))
+        if self._on_progress is not None:
+            self._on_progress(self.progress_fraction)
         if self._cancel.is_set():
             raise Cancelled()
 
@@ -87,8 +94,7 @@ class Job:
 class JobManager:
     """Background jobs with ids, progress, a result or an error message, and cancellation."""
 
-    def __init__(self, workers: int, max_pending: int, max_kept: int, results_dir: Path | None = None,
-                 write_json: Callable[[Path, Any], Any] | None = None):
+    def __init__(self, workers: int, max_pending: int, max_kept: int, results_dir: Path | None = None):
         self._workers = workers
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="nearlimits-job")
         self._jobs: OrderedDict[str, Job] = OrderedDict()
@@ -96,17 +102,18 @@ class JobManager:
         self.max_pending = max_pending
         self.max_kept = max_kept
         self.results_dir = results_dir
-        self._write_json = write_json
         self._closed = False
 
     def submit(self, kind: str, fn: Callable[[WorkContext], Any]) -> Job:
+        """Queue ``fn(ctx)`` as a job of ``kind``; QueueFull when max_pending jobs are unfinished."""
         with self._lock:
             if self._closed:
                 raise QueueFull("the server is shutting down")
             unfinished = sum(j.status in ("queued", "running") for j in self._jobs.values())
             if unfinished >= self.max_pending:
                 raise QueueFull(f"{unfinished} jobs are queued or running (limit {self.max_pending}); retry later")
-            job = Job(id=uuid.uuid4().hex, kind=kind, context=WorkContext())
+            job_id = uuid.uuid4().hex
+            job = Job(id=job_id, kind=kind, context=WorkContext(job_id))
             self._jobs[job.id] = job
             self._forget_old()
         self._executor.submit(self._run, job, fn)
@@ -127,8 +134,8 @@ class JobManager:
             if job.context.cancelled():
                 job.status = "cancelled"
             else:
-                if self.results_dir is not None and self._write_json is not None:
-                    self._write_json(self.results_dir / f"{job.id}.json", {"id": job.id, "kind": job.kind, "result": result})
+                if self.results_dir is not None:
+                    write_json(self.results_dir / f"{job.id}.json", {"id": job.id, "kind": job.kind, "result": result})
                 job.result, job.status = result, "succeeded"
         except Cancelled:
             job.status = "cancelled"
@@ -143,6 +150,11 @@ class JobManager:
     def get(self, job_id: str) -> Job | None:
         with self._lock:
             return self._jobs.get(job_id)
+
+    def list(self) -> list[Job]:
+        """The jobs kept in memory (unfinished ones and the latest max_kept finished), oldest first."""
+        with self._lock:
+            return list(self._jobs.values())
 
     def cancel(self, job_id: str) -> Job | None:
         job = self.get(job_id)

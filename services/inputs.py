@@ -1,0 +1,70 @@
+"""Turning what a front end received (a preset name, a JSON object) into validated core values.
+
+Errors name the field as the request spelled it (``vehicle.mass_kg``, ``approximation.alpha_mps2``)
+so the API's 422 and the viewer's message point at the right thing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from nearlimits.core import NearLimitsError, ParameterError, VehicleParams, preset
+from nearlimits.core.approximation import ConvexApproximation, paper_approximation
+
+
+def resolve_vehicle(spec: str | Mapping[str, Any] | VehicleParams | None) -> VehicleParams:
+    """A preset name, an object of VehicleParams fields (missing: the berline's), a VehicleParams,
+    or None (the berline) -> validated VehicleParams (errors name 'vehicle.<field>')."""
+    if spec is None:
+        return preset("berline")
+    if isinstance(spec, VehicleParams):
+        return spec
+    if isinstance(spec, str):
+        return preset(spec)
+    try:
+        return VehicleParams.from_dict(dict(spec))
+    except ParameterError as exc:
+        field = exc.field if exc.field.startswith("vehicle") else f"vehicle.{exc.field}"
+        raise ParameterError(field, exc.reason) from None
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, NearLimitsError):
+            raise
+        raise ParameterError("vehicle", f"malformed vehicle object: {exc}") from None
+
+
+def resolve_approximation(spec: Mapping[str, Any] | ConvexApproximation | None) -> ConvexApproximation:
+    """An object of ConvexApproximation fields, a ConvexApproximation, or None (the paper's)."""
+    if spec is None:
+        return paper_approximation()
+    if isinstance(spec, ConvexApproximation):
+        return spec
+    try:
+        return ConvexApproximation.from_dict(dict(spec))
+    except ParameterError as exc:
+        raise ParameterError(f"approximation.{exc.field}", exc.reason) from None
+
+
+def jsonable(obj: Any) -> Any:
+    """numpy -> lists and floats; non-finite floats -> None (JSON has no NaN); dataclasses -> dicts."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return jsonable(dataclasses.asdict(obj))
+    if obj is None or isinstance(obj, str):
+        return obj
+    return str(obj)

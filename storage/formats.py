@@ -1,0 +1,99 @@
+"""The file formats of nearlimits: vehicles, convex approximations, obstacles (JSON) and tracks (TUM CSV).
+
+Each loader checks what it reads and raises a NearLimitsError / ParameterError naming the file and
+the field, so the command line and the API report a bad file in one line.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from nearlimits.core import ParameterError, VehicleParams, preset
+from nearlimits.core.approximation import ConvexApproximation
+from nearlimits.core.planners import Obstacle
+from nearlimits.core.track import Track, parse_tum_csv
+
+from .files import data_path, read_json, read_text, write_json
+
+DEFAULT_TRACK = "Spielberg"
+"""Circuit used when no track is named (shipped in nearlimits/data/tracks, LGPL-3.0, TUM FTM)."""
+
+
+def load_vehicle(spec: str | os.PathLike | None) -> VehicleParams:
+    """A vehicle from a preset name ('berline'), a JSON file path, or None (the berline)."""
+    if spec is None:
+        return preset("berline")
+    spec_str = str(spec)
+    if not spec_str.endswith(".json") and not Path(spec_str).exists():
+        return preset(spec_str)
+    data = read_json(spec_str, "vehicle")
+    try:
+        return VehicleParams.from_dict(data)
+    except ParameterError as exc:
+        raise ParameterError(f"{spec_str}: {exc.field}", exc.reason) from None
+
+
+def save_vehicle(vehicle: VehicleParams, path: str | os.PathLike) -> Path:
+    """Write a vehicle as JSON that :func:`load_vehicle` reads back to an equal vehicle."""
+    return write_json(path, vehicle.to_dict())
+
+
+def load_approximation(path: str | os.PathLike) -> ConvexApproximation:
+    """A convex approximation from a JSON file written by ``nearlimits fit`` (or by hand)."""
+    data = read_json(path, "approximation")
+    if isinstance(data, dict) and "approximation" in data:
+        data = data["approximation"]
+    try:
+        return ConvexApproximation.from_dict(data)
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc.field}", exc.reason) from None
+
+
+def read_track_file(path: str | os.PathLike, name: str | None = None) -> Track:
+    """A circuit from a TUM racetrack-database CSV file (x_m, y_m, w_tr_right_m, w_tr_left_m)."""
+    p = Path(path)
+    return parse_tum_csv(read_text(p, "track"), name=name or p.stem)
+
+
+_OBSTACLE_BOUNDS = (("s_m", -1e6, 1e6), ("n_m", -100.0, 100.0), ("radius_m", 0.0, 20.0))
+
+
+def _obstacle(item, where: str) -> Obstacle:
+    required = {"s_m", "n_m", "radius_m"}
+    if not isinstance(item, dict) or set(item) - required - {"name"} or not required <= set(item):
+        raise ParameterError(where, 'must be an object {"s_m", "n_m", "radius_m"} (m) with an optional "name"')
+    vals = {}
+    for key, lo, hi in _OBSTACLE_BOUNDS:
+        v = item.get(key)
+        bad = isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+        if bad or not lo <= v <= hi or (key == "radius_m" and v == 0.0):
+            bounds = "(0, 20]" if key == "radius_m" else f"[{lo:g}, {hi:g}]"
+            raise ParameterError(f"{where}.{key}", f"must be a number in {bounds} m, got {v!r}")
+        vals[key] = float(v)
+    return Obstacle(**vals)
+
+
+def load_obstacles(path: str | os.PathLike) -> tuple[Obstacle, ...]:
+    """Static obstacles from JSON: {"obstacles": [{"s_m", "n_m", "radius_m", "name"?}, ...]} or the bare list.
+
+    s_m: arc length of the centre along the centreline (m), n_m: lateral offset (m, left
+    positive), radius_m in (0, 20] m; "name" is an optional label. Unknown keys are errors.
+    """
+    data = read_json(path, "obstacles")
+    if isinstance(data, dict) and "obstacles" in data:
+        data = data["obstacles"]
+    if not isinstance(data, list):
+        raise ParameterError(f"{path}: obstacles", 'must be a JSON list of {"s_m", "n_m", "radius_m"} objects')
+    return tuple(_obstacle(item, f"{path}: obstacles[{i}]") for i, item in enumerate(data))
+
+
+def default_obstacles(track: Track, count: int = 3) -> tuple[Obstacle, ...]:
+    """Obstacles for ``compare``: the shipped file for this track if there is one, otherwise ``count``
+    discs of radius 1 m on the centreline, spread over the lap (starting 300 m in)."""
+    p = data_path("obstacles", f"{track.name.lower()}-obstacles.json")
+    if p.exists():
+        return load_obstacles(p)
+    length = track.length_m
+    return tuple(Obstacle(300.0 + i * (length - 300.0) / count, 0.0, 1.0) for i in range(count))
