@@ -21,7 +21,7 @@ from typing import Any, Mapping
 import jax.numpy as jnp
 
 from . import _fastmath
-from ._errors import ParameterError
+from ._errors import ParameterError, check_number
 from ._types import Array
 
 # A small denominator guard: Pacejka's epsilon_x / epsilon_y (book 4.E14, 4.E25).
@@ -129,18 +129,49 @@ class TireParams:
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise ParameterError(f"tire.{f.name}", f"must be a finite number, got {value!r}")
-        if not 100.0 <= self.fz_nominal_n <= 1e5:
-            raise ParameterError("tire.fz_nominal_n", f"must be in [100, 1e5] N, got {self.fz_nominal_n}")
-        if not 0.1 <= self.unloaded_radius_m <= 2.0:
-            raise ParameterError("tire.unloaded_radius_m", f"must be in [0.1, 2] m, got {self.unloaded_radius_m}")
+        self._check_physical()
+
+    def _check_physical(self) -> None:
+        """Refuse coefficient sets no real tire has: no friction peak, a force that reverses at large
+        slip, a cornering or slip stiffness of the wrong sign, a zero or negative scaling factor.
+
+        Loads are checked over 0 to 2 FNOMIN (dfz in [-1, 1]), the range the 9-DoF car visits.
+        """
+        check_number("tire.fz_nominal_n", self.fz_nominal_n, 100.0, 1e5, "N")
+        check_number("tire.unloaded_radius_m", self.unloaded_radius_m, 0.1, 2.0, "m")
         if not 0.0 < self.pDx1 <= 3.0:
             raise ParameterError("tire.pDx1", f"peak longitudinal friction must be in (0, 3], got {self.pDx1}")
         if not 0.0 < abs(self.pDy1) <= 3.0:
             raise ParameterError("tire.pDy1", f"peak lateral friction |pDy1| must be in (0, 3], got {self.pDy1}")
-        if self.pCx1 <= 0.0 or self.pCy1 <= 0.0:
-            raise ParameterError("tire.pCx1/pCy1", "shape factors must be positive")
+        for name in ("pCx1", "pCy1"):
+            # sin(C pi/2) is the force left at large slip: C >= 2 reverses it, C <= 0 has no peak.
+            if not 0.0 < getattr(self, name) < 2.0:
+                raise ParameterError(f"tire.{name}", f"shape factor must be in (0, 2), got {getattr(self, name)}")
+        for dfz in (-1.0, 1.0):
+            if self.pDx1 + self.pDx2 * dfz <= 0.0:
+                raise ParameterError("tire.pDx2", f"peak longitudinal friction pDx1 + pDx2 dfz must stay positive "
+                                     f"for loads 0 to 2 FNOMIN, got {self.pDx1 + self.pDx2 * dfz:g} at dfz = {dfz:g}")
+            if (self.pDy1 + self.pDy2 * dfz) * self.pDy1 <= 0.0:
+                raise ParameterError("tire.pDy2", f"peak lateral friction pDy1 + pDy2 dfz must keep the sign of pDy1 "
+                                     f"for loads 0 to 2 FNOMIN, got {self.pDy1 + self.pDy2 * dfz:g} at dfz = {dfz:g}")
+            if self.pKx1 + self.pKx2 * dfz <= 0.0:
+                raise ParameterError("tire.pKx2", "longitudinal slip stiffness pKx1 + pKx2 dfz must stay positive "
+                                     f"for loads 0 to 2 FNOMIN, got {self.pKx1 + self.pKx2 * dfz:g} at dfz = {dfz:g}")
         if self.pKx1 <= 0.0:
             raise ParameterError("tire.pKx1", f"longitudinal slip stiffness must be positive, got {self.pKx1}")
+        if self.pKy2 <= 0.0:
+            raise ParameterError("tire.pKy2", f"must be positive (pKy2 FNOMIN is the load of the largest cornering "
+                                 f"stiffness), got {self.pKy2}")
+        if not 0.0 < self.pKy4 * math.atan(2.0 / self.pKy2) < math.pi:
+            raise ParameterError("tire.pKy4", f"cornering stiffness changes sign below 2 FNOMIN: pKy4 atan(2 / pKy2) "
+                                 f"must be in (0, pi), got pKy4 = {self.pKy4}")
+        if self.pKy1 * math.sin(self.pKy4 * math.atan(1.0 / self.pKy2)) >= 0.0:
+            raise ParameterError("tire.pKy1", "cornering stiffness must be negative in the ISO convention (the lateral "
+                                 f"force opposes the slide): pKy1 < 0, got {self.pKy1}")
+        check_number("tire.qsy1", self.qsy1, 0.0, 0.2)
+        for name in ("lFzo", "lCx", "lMux", "lKx", "lCy", "lMuy", "lKy", "lXal", "lYka"):
+            if not 0.0 < getattr(self, name) <= 10.0:
+                raise ParameterError(f"tire.{name}", f"scaling factor must be in (0, 10], got {getattr(self, name)}")
 
     # ---- (de)serialisation in the layout of shared/reference/pacejka-2006-205-60R15.json ----
     _GROUPS = ("longitudinal_pure", "longitudinal_combined", "lateral_pure", "lateral_combined", "rolling_resistance", "scaling")

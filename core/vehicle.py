@@ -211,7 +211,68 @@ def berline() -> VehicleParams:
     )
 
 
-PRESETS = {"berline": berline}
+def commonroad_tire() -> TireParams:
+    """CommonRoad's tire (``parameters_tire.yaml``, "from ADAMS handbook") as converted by
+    ``storage.commonroad.tire_from_commonroad``: its load-independent Magic Formula at zero camber.
+
+    Source: commonroad-vehicle-models 3.0.2, BSD-3-Clause, (c) 2020 Technical University of Munich,
+    Professorship of Cyber-Physical Systems (nearlimits/data/vehicles/commonroad/). Terms CommonRoad
+    omits (load dependence, shifts gated by camber, rolling resistance) are 0; K_y = p_ky1 F_z is
+    met with pKy4 = 1, pKy2 = 100, pKy1 = 100 p_ky1. tests/test_commonroad.py checks this equals
+    the import of the shipped YAML.
+    """
+    coefficients = {f.name: 0.0 for f in dataclasses.fields(TireParams) if f.name[0] in "pqr"}
+    coefficients.update(
+        pCx1=1.6411, pDx1=1.1739, pEx1=0.46403, pKx1=22.303, pHx1=0.0012297, pVx1=-8.8098e-06,
+        rBx1=13.276, rBx2=-13.778, rCx1=1.2568, rEx1=0.65225, rHx1=0.0050722,
+        pCy1=1.3507, pDy1=1.0489, pDy3=-2.8821, pEy1=-0.0074722, pKy1=-21.92 * 100.0, pKy2=100.0, pKy4=1.0,
+        rBy1=7.1433, rBy2=9.1916, rBy3=-0.027856, rCy1=1.0719, rEy1=-0.27572, rHy1=5.7448e-06,
+        rVy1=-0.027825, rVy4=12.12, rVy5=1.9, rVy6=-10.704,
+    )
+    return TireParams(fz_nominal_n=4000.0, unloaded_radius_m=0.344, **coefficients)
+
+
+def bmw_320i() -> VehicleParams:
+    """CommonRoad's vehicle 2, a BMW 320i (``parameters_vehicle2.yaml``), with CommonRoad's tire.
+
+    Source: commonroad-vehicle-models 3.0.2 (Althoff & Wuersching, "CommonRoad: Vehicle Models",
+    2020, Tab. 6), BSD-3-Clause, (c) 2020 Technical University of Munich (the YAML and its licence:
+    nearlimits/data/vehicles/commonroad/). Derived as ``storage.commonroad.vehicle_from_commonroad``
+    says (tests/test_commonroad.py checks this factory equals that import): mean half track and
+    corner suspension; torques from CommonRoad's T = m R_w u with |u| <= a_max = 11.5 m/s^2, split
+    by T_sb = 0.66 (brakes, front share) and T_se = 0 (rear-wheel drive); no aerodynamic drag;
+    steering clipped to our 60 deg bound (CommonRoad: 1.066 rad).
+    """
+    m, r_w, a_max, t_sb = 1093.2952334674046, 0.344, 11.5, 0.66
+    torque = m * r_w * a_max
+    return VehicleParams(
+        name="bmw_320i",
+        mass_kg=m,
+        lf_m=1.1561957064,
+        lr_m=1.4227170936,
+        half_track_m=(1.38684 + 1.36398) / 4.0,
+        tire_half_width_m=0.1,
+        cog_height_m=0.5748689544000001,
+        wheel_radius_m=r_w,
+        wheel_inertia_kgm2=1.7,
+        yaw_inertia_kgm2=1791.5995300122856,
+        roll_inertia_kgm2=207.26524557936952,
+        pitch_inertia_kgm2=1565.8178787125541,
+        suspension_stiffness_npm=(24453.137879749014 + 19635.504745231297) / 2.0,
+        suspension_damping_nspm=(1786.2441002440723 + 1649.0833034887382) / 2.0,
+        drag_area_m2=0.0,
+        air_density_kgpm3=1.2,
+        torque_front_min_nm=-t_sb * torque / 2.0,
+        torque_front_max_nm=0.0 * torque / 2.0,
+        torque_rear_min_nm=-(1.0 - t_sb) * torque / 2.0,
+        torque_rear_max_nm=(1.0 - 0.0) * torque / 2.0,
+        steer_max_rad=math.radians(60.0),
+        mirror_right_tires=True,
+        tire=commonroad_tire(),
+    )
+
+
+PRESETS = {"berline": berline, "bmw_320i": bmw_320i}
 """Built-in vehicles by name."""
 
 
