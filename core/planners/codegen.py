@@ -1,12 +1,10 @@
 """Compiled NLP functions for the planners: CasADi-generated C, built once and cached on disk.
 
-With CasADi's virtual machine the function evaluations (constraint Jacobian, Lagrangian Hessian)
-are ~75 % of a fatrop solve of the 2DI NLP (0.3 of 0.4 ms per iteration on this 2-core machine);
-compiled with ``-O1`` they take 0.06 ms. The C (about 2 MB for the 2DI NLP without obstacles)
-compiles in ~10 s at -O1 (80 s at -O2 for no measurable gain), so the shared library is cached
-under ``cache_dir()`` keyed by a hash of the generated source and the CasADi version: a second
-run, or any planner with the same NLP (tracks enter as parameters, so every circuit shares it),
-loads it in milliseconds.
+Compiled, the NLP's function evaluations (most of a solve's time on the virtual machine) are ~5x
+faster; compiling takes ~10 s, so the shared library is cached under ``cache_dir()``, keyed by a
+hash of the generated source, the CasADi version and the flags: a second run, or any planner with
+the same NLP (tracks enter as parameters, so every circuit shares it), loads it in milliseconds.
+Measurements: docs/planners.md.
 
 Without a C compiler, with ``NEARLIMITS_CODEGEN=0``, or when compiling fails, the planners use the
 virtual machine (same NLP, same results, slower): :func:`shared_library` returns None and the
