@@ -26,11 +26,11 @@ class FakeSamples:
     vehicle_name: str = "berline"
 
 
-def fake_sampler(vehicle, vx_mps, vy_mps=0.0, mu=1.0, n_samples=1000, seed=0, **_):
-    rng = np.random.default_rng(seed)
-    tf = rng.uniform(-1500.0, 1250.0, n_samples)
-    tr = rng.uniform(-1500.0, 0.0, n_samples)
-    delta = rng.uniform(-math.radians(30), math.radians(30), n_samples)
+def fake_sampler(vehicle, vx_mps, vy_mps=0.0, mu=1.0, n_samples=1000, seed=0, first_sample=0, **_):
+    """Samples [first_sample, first_sample + n_samples) of the seed's stream, as sample_envelope draws them."""
+    unit = np.random.default_rng(seed).uniform(size=(first_sample + n_samples, 3))[first_sample:]  # row i: (seed, i)
+    lo, hi = np.array([-1500.0, -1500.0, -math.radians(30)]), np.array([1250.0, 0.0, math.radians(30)])
+    tf, tr, delta = (lo + unit * (hi - lo)).T
     ax = np.clip((2 * tf + 2 * tr) / (0.313 * 1820.0), -9.5 * mu, 4.3 - 0.01 * vx_mps)
     ay = 6.0 * mu * np.tanh(3.0 * delta) * (1.0 - 0.3 * (ax / 9.5) ** 2) + 0.5 * vy_mps
     apsi = 1.7 * ay * (1.0 + 0.05 * np.sign(delta))

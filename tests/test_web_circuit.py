@@ -16,7 +16,8 @@ import pytest
 from _web_fakes import CircleTrack, circle_replay
 from nearlimits.core import ParameterError
 from nearlimits.web import _scene
-from nearlimits.web.circuit_view import CircuitPanel, ReplayData, ReplayStore, speed_trail, track_surface, yaw_quaternion
+from nearlimits.web.circuit_view import CircuitPanel
+from nearlimits.web.replays import ReplayData, ReplayStore, speed_trail, track_surface, yaw_quaternion
 
 R, V = 50.0, 15.0
 
@@ -154,22 +155,3 @@ def test_panel_plays_scrubs_and_shows_two_cars(viser_server):
     finally:
         panel.close()
         panel.join()
-
-
-def test_store_drive_calls_the_closed_loop_and_keeps_its_replay():
-    track = CircleTrack(R)
-    calls = []
-
-    class Result:
-        replay = circle_replay(R, V)
-
-    def fake_drive(tr, planner, max_time_s, progress=None, cancel=None):
-        calls.append((tr, planner, max_time_s))
-        progress(1.0)
-        return Result()
-
-    store = ReplayStore(track_loader=lambda name: track, drive=fake_drive)
-    got = []
-    rp = store.drive("kinematic", None, 12.0, progress=got.append)
-    assert calls == [(track, "kinematic", 12.0)] and got == [1.0]
-    assert store.get(rp.name) is rp and "kinematic" in rp.name

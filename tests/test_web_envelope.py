@@ -13,17 +13,17 @@ import numpy as np
 import pytest
 
 from _web_fakes import fake_sampler
+from nearlimits.core import berline
 from nearlimits.core.approximation import paper_approximation
+from nearlimits.services import EnvelopeQuery, Envelopes, ResultCache
 from nearlimits.web import _scene
-from nearlimits.web.envelope_view import (
-    EnvelopeCache,
-    EnvelopePanel,
-    EnvelopeQuery,
-    approximation_mesh,
-    chunked_result,
-    point_colors,
-    projection_image,
-)
+from nearlimits.web.envelope_view import EnvelopePanel, approximation_mesh, point_colors, projection_image
+
+CAR = berline()
+
+
+def envelopes(sampler=fake_sampler) -> Envelopes:
+    return Envelopes(ResultCache(256), sampler)
 
 
 @pytest.fixture(scope="module")
@@ -122,20 +122,24 @@ def test_projection_image_shows_points_and_outline(paper):
     assert 0.05 < non_white < 0.8
 
 
-def test_chunks_merge_into_one_cloud_with_the_union_hull():
+def test_chunks_stack_into_the_one_draw_with_the_union_hull():
     from scipy.spatial import ConvexHull
 
-    cache = EnvelopeCache(fake_sampler, vehicles=lambda name: None)
+    envs = envelopes()
     seen = []
-    r = chunked_result(cache, EnvelopeQuery("berline", 20.0, 0.0, 1.0, 2_000), 500, lambda k, n, m: seen.append((k, n, len(m.samples.accel))))
+    q = EnvelopeQuery(CAR, 20.0, 0.0, 1.0, 2_000)
+    r = envs.progressive(q, 500, lambda k, n, m: seen.append((k, n, len(m.accel))))
     assert seen == [(0, 4, 500), (1, 4, 1000), (2, 4, 1500), (3, 4, 2000)]
-    assert r.query.n_samples == 2_000 and cache.cached(r.query) is r
-    direct = ConvexHull(np.asarray(r.samples.accel))
+    assert r.query == q and envs.cached(q) is r
+    # Chunk k is samples [500 k, 500 (k + 1)) of the same seed: the stack is the single draw.
+    assert r.samples.first_samples == (0, 500, 1000, 1500)
+    np.testing.assert_array_equal(r.accel, envs.compute(q).accel)
+    direct = ConvexHull(r.accel)
     assert ConvexHull(r.hull_vertices).volume == pytest.approx(direct.volume, rel=1e-9)
     # Stopping early caches nothing under the full query.
-    q2 = EnvelopeQuery("berline", 25.0, 0.0, 1.0, 2_000)
-    assert chunked_result(cache, q2, 500, lambda k, n, m: False) is None
-    assert cache.cached(q2) is None
+    q2 = EnvelopeQuery(CAR, 25.0, 0.0, 1.0, 2_000)
+    assert envs.progressive(q2, 500, lambda k, n, m: False) is None
+    assert envs.cached(q2) is None
 
 
 def test_cache_computes_each_condition_once_and_finds_the_nearest():
@@ -145,19 +149,19 @@ def test_cache_computes_each_condition_once_and_finds_the_nearest():
         calls.append((a[1], k["mu"], k["n_samples"]))
         return fake_sampler(*a, **k)
 
-    cache = EnvelopeCache(counting, vehicles=lambda name: None)
-    q = EnvelopeQuery("berline", 20.0, 0.0, 1.0, 500)
-    r1 = cache.get(q)
-    r2 = cache.get(q)
+    envs = envelopes(counting)
+    q = EnvelopeQuery(CAR, 20.0, 0.0, 1.0, 500)
+    r1 = envs.get(q)
+    r2 = envs.get(q)
     assert r1 is r2 and len(calls) == 1
-    cache.get(EnvelopeQuery("berline", 30.0, 0.0, 0.5, 500))
-    near = cache.nearest(EnvelopeQuery("berline", 21.0, 0.0, 1.0, 20_000))
+    envs.get(EnvelopeQuery(CAR, 30.0, 0.0, 0.5, 500))
+    near = envs.nearest(EnvelopeQuery(CAR, 21.0, 0.0, 1.0, 20_000))
     assert near.query.vx_mps == 20.0
     # The hull encloses the cloud: every point lies behind every (outward-wound) face.
     hv, hf = r1.hull_vertices, r1.hull_faces.astype(int)
     normal = np.cross(hv[hf[:, 1]] - hv[hf[:, 0]], hv[hf[:, 2]] - hv[hf[:, 0]])
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    height = np.einsum("fk,nfk->nf", normal, np.asarray(r1.samples.accel)[:, None, :] - hv[hf[:, 0]][None])
+    height = np.einsum("fk,nfk->nf", normal, r1.accel[:, None, :] - hv[hf[:, 0]][None])
     assert height.max() < 1e-9
 
 
@@ -183,18 +187,18 @@ def test_panel_answers_coarse_then_full_off_the_callback_thread(viser_server):
     threads = []
 
     def recording(*a, **k):
-        threads.append((threading.current_thread().name, k["n_samples"]))
+        threads.append((threading.current_thread().name, k["n_samples"], k["first_sample"]))
         return fake_sampler(*a, **k)
 
-    cache = EnvelopeCache(recording, vehicles=lambda name: None)
-    panel = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_a")
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500,
+                          root="/test_env_a")
     try:
         assert _wait(lambda: "full" in panel.last_timings)
         # 20,000 samples as 40 chunks of the coarse size: one compiled shape, nothing sampled twice.
-        assert [n for _, n in threads] == [500] * 40
-        assert len(panel._current.samples.accel) == 20_000
-        assert len(set(panel._current.samples.seeds)) == 40
-        assert all(name == "nearlimits-envelope" for name, _ in threads)
+        assert [n for _, n, _ in threads] == [500] * 40
+        assert len(panel._current.accel) == 20_000
+        assert [first for _, _, first in threads] == list(range(0, 20_000, 500))  # one seed's stream, in order
+        assert all(name == "nearlimits-envelope" for name, _, _ in threads)
         assert panel.last_timings["coarse"] <= panel.last_timings["full"]
         assert "20,000 samples" in panel.status.content and " s after the request" in panel.status.content
         assert _wait(lambda: panel.plot_updates >= 1)
@@ -210,8 +214,8 @@ def test_slider_storm_is_debounced_to_the_last_value(viser_server):
         seen.append((k["mu"], k["n_samples"]))
         return fake_sampler(*a, **k)
 
-    cache = EnvelopeCache(recording, vehicles=lambda name: None)
-    panel = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_b")
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500,
+                          root="/test_env_b")
     try:
         assert _wait(lambda: "full" in panel.last_timings)
         seen.clear()
@@ -227,9 +231,9 @@ def test_slider_storm_is_debounced_to_the_last_value(viser_server):
 
 
 def test_two_panels_keep_their_own_state(viser_server):
-    cache = EnvelopeCache(fake_sampler, vehicles=lambda name: None)
-    a = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_c")
-    b = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_d")
+    envs = envelopes()
+    a = EnvelopePanel(viser_server.gui, viser_server.scene, envs, coarse_samples=500, root="/test_env_c")
+    b = EnvelopePanel(viser_server.gui, viser_server.scene, envs, coarse_samples=500, root="/test_env_d")
     try:
         a.vx.value = 35.0
         a.request()
@@ -244,8 +248,7 @@ def test_two_panels_keep_their_own_state(viser_server):
 
 
 def test_colour_change_right_after_a_slider_move_still_samples(viser_server):
-    cache = EnvelopeCache(fake_sampler, vehicles=lambda name: None)
-    panel = EnvelopePanel(viser_server.gui, viser_server.scene, cache, coarse_samples=500, root="/test_env_e")
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(), coarse_samples=500, root="/test_env_e")
     try:
         assert _wait(lambda: "full" in panel.last_timings)
         panel.vx.value = 30.0

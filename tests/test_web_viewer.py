@@ -17,6 +17,7 @@ import pytest
 from fastapi import WebSocket
 
 from _web_fakes import fake_sampler
+from nearlimits.services import Runtime
 
 
 class _Settings:
@@ -41,7 +42,7 @@ def served():
     from nearlimits.server.viewer import attach_viewer
 
     app = FastAPI()
-    handle = attach_viewer(app, _Settings(0), sampler=fake_sampler, track_loader=lambda name: None)
+    handle = attach_viewer(app, Runtime.create(None, sampler=fake_sampler), _Settings(0))
     port = _free_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
@@ -118,7 +119,7 @@ def test_port_move_is_detected_and_reported():
     blocker.listen(1)
     taken = blocker.getsockname()[1]
     try:
-        handle = attach_viewer(FastAPI(), _Settings(taken), sampler=fake_sampler, track_loader=lambda name: None)
+        handle = attach_viewer(FastAPI(), Runtime.create(None, sampler=fake_sampler), _Settings(taken))
         try:
             assert handle.requested_port == taken
             assert handle.port != taken and handle.moved
@@ -131,16 +132,16 @@ def test_port_move_is_detected_and_reported():
 
 def test_create_app_serves_the_viewer_when_enabled(tmp_path, monkeypatch):
     """The service's own factory (what `nearlimits serve` runs) mounts /viewer/ via attach_viewer."""
-    create_app = pytest.importorskip("nearlimits.server.app").create_app
     from fastapi.testclient import TestClient
 
+    from nearlimits.server.app import create_app
     from nearlimits.server.settings import Settings
     from nearlimits.server.viewer import viser_client_page
 
     monkeypatch.setenv("NEARLIMITS_VIEWER_WARMUP", "0")  # no background JIT in the test suite
     app = create_app(Settings(enable_viewer=True, viewer_port=_free_port(), data_dir=tmp_path))
     with TestClient(app) as client:
-        handle = app.state.nearlimits.viewer
-        assert handle is not None and handle.url_path == "/viewer/"
+        handle = app.state.viewer
+        assert handle is not None and handle.url_path == "/viewer/" and handle.app.runtime is app.state.runtime
         r = client.get("/viewer/")
         assert r.status_code == 200 and r.content == viser_client_page()

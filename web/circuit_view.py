@@ -184,8 +184,10 @@ class CircuitPanel:
             camera.look_at = (cx, cy, 0.0)
 
     def join(self, timeout_s: float = 5.0) -> None:
-        """Wait for the playback clock to stop (after close())."""
+        """Wait for the playback clock and the drive follower to stop (after close())."""
         self._thread.join(timeout_s)
+        if self._drive_thread is not None:
+            self._drive_thread.join(timeout_s)
 
     def close(self) -> None:
         """Stop the clock, cancel this tab's drive job and stop following the stores."""
