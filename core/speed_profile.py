@@ -25,7 +25,8 @@ interval is not empty) comes from a vectorised bisection; then backward (braking
 profile is exactly periodic at the closing point. Lap time: sum of 2 ds_i / (v_i + v_{i+1}),
 exact for constant acceleration on each segment.
 
-Friction: :func:`scale_approximation` is the one rule for a road friction mu (see there).
+Friction: :func:`grip_limits` builds the limits for a road friction mu with the project's one rule,
+``ConvexApproximation.at_friction`` (every bound scaled by mu), and the car's braking at that mu.
 """
 
 from __future__ import annotations
@@ -37,35 +38,13 @@ import numpy as np
 
 from ._errors import ParameterError, check_number
 from .approximation import ConvexApproximation
+from .tracking import braking_capability
+from .vehicle import VehicleParams
 
 V_MIN_MPS = 1.0
 """Lowest speed the profile may take, m/s (a QSS profile needs v > 0 everywhere)."""
 CLOSURE_TOL_MPS = 1e-9
 """The passes repeat until no speed changes by more than this, m/s."""
-
-
-def scale_approximation(approx: ConvexApproximation, mu: float) -> ConvexApproximation:
-    """The approximation for road friction ``mu``: alpha, beta, b and both a_X polynomials times
-    mu / approx.mu (the polytope's row directions A unchanged).
-
-    Why scaled, not refitted: the measured max |a_Y| at 20 m/s from zero side slip (REFERENCE.md)
-    is 1.98, 3.16, 4.83 and 5.9 m/s^2 at mu = 0.3, 0.5, 0.8, 1, i.e. 6.6, 6.3, 6.0, 5.9 mu: within
-    12 % of proportional over the whole range, and within 3 % at the wet mu = 0.5-0.8 that matters,
-    while a refit costs a Monte-Carlo sweep per mu. The paper's Fig. 4 shows the same shrinking
-    of the set with mu. This function should move to ``ConvexApproximation.scaled`` (core/approximation.py).
-    """
-    mu = check_number("mu", mu, 0.05, 2.0)
-    f = mu / approx.mu
-    return dataclasses.replace(
-        approx,
-        alpha_mps2=approx.alpha_mps2 * f,
-        beta_mps2=approx.beta_mps2 * f,
-        b=tuple(x * f for x in approx.b),
-        ax_min_coeffs=tuple(c * f for c in approx.ax_min_coeffs),
-        ax_max_coeffs=tuple(c * f for c in approx.ax_max_coeffs),
-        mu=mu,
-        source=f"{approx.source}, scaled to mu = {mu:g}",
-    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,6 +63,18 @@ class GripLimits:
             raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(self.approximation).__name__}")
         check_number("braking_mps2", self.braking_mps2, 0.1, 50.0, "m/s^2")
         check_number("v_max_mps", self.v_max_mps, 2.0, 150.0, "m/s")
+
+
+def grip_limits(approximation: ConvexApproximation, vehicle: VehicleParams, mu: float | None = None,
+                v_max_mps: float = 90.0) -> GripLimits:
+    """The limits of ``vehicle`` on a road of friction ``mu`` (default: the approximation's own):
+    the approximation scaled by ``at_friction(mu)`` and the straight-line braking at that mu."""
+    if not isinstance(vehicle, VehicleParams):
+        raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
+    if not isinstance(approximation, ConvexApproximation):
+        raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
+    mu = approximation.mu if mu is None else check_number("mu", mu, 0.05, 2.0)
+    return GripLimits(approximation.at_friction(mu), braking_capability(vehicle, mu), v_max_mps)
 
 
 def ax_interval(limits: GripLimits, v_mps, kappa_1pm, dkappa_1pm2):
