@@ -13,6 +13,15 @@ lateral offset (m, positive to the LEFT of the driving direction). The map (s, n
 one-to-one only while 1 - n kappa(s) > 0: on the inside of a corner the offset must stay below the
 radius. Inner widths with |kappa| w > ``FOLD_LIMIT`` are clipped (and recorded in ``notes``);
 a circuit whose corners are too sharp even for that is rejected.
+
+Self-crossing circuits (a figure-eight with a bridge, Suzuka): the centreline may cross itself
+where the two parts are far apart in arc length (``BRIDGE_MIN_GAP_M``); the edges of both levels
+then overlap near the crossing, and that is accepted there only. A crossing of nearby parts is a
+fold of a broken file and is rejected, as are edges crossing anywhere else. Nothing here depends
+on the turning number (a figure-eight turns 0 times): s, n and the lap closure are defined by the
+arc length alone. At a bridge a ground point lies on two parts of the track: ``to_frenet``
+without ``s_guess_m`` picks the nearest centreline sample, so callers that follow a car should
+pass the previous s as the guess.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from nearlimits.core import NearLimitsError, TrackError
 from nearlimits.core.track import FOLD_LIMIT, Track, parse_tum_csv
 from nearlimits.server.io import data_path, load_obstacles, load_track
 
-CIRCUITS = ("Budapest", "Monza", "Silverstone", "Spielberg", "Zandvoort")
+CIRCUITS = ("Budapest", "Monza", "Silverstone", "Spielberg", "Zandvoort", "Suzuka")
 
 
 def circle_csv(radius=60.0, n=200, w_right=5.0, w_left=5.0, extra="") -> str:
@@ -33,7 +33,9 @@ def test_all_shipped_circuits_load_with_plausible_geometry(circuits):
         polyline_length = np.hypot(d[:, 0], d[:, 1]).sum()
         # the smoothed centreline is the same loop: its length matches the surveyed polygon's
         assert abs(tr.length_m - polyline_length) / polyline_length < 0.005, name
-        assert abs(tr.theta_rad[-1] - tr.theta_rad[0]) == pytest.approx(2 * np.pi, abs=0.1), name
+        # one turn, or none for the figure-eight (its bridge is in the notes)
+        turns = 0.0 if name == "Suzuka" else 2 * np.pi
+        assert abs(tr.theta_rad[-1] - tr.theta_rad[0]) == pytest.approx(turns, abs=0.1), name
         # inner widths never reach the fold of the Frenet map
         assert np.all(tr.kappa_1pm * tr.w_left_m <= FOLD_LIMIT + 1e-12)
         assert np.all(-tr.kappa_1pm * tr.w_right_m <= FOLD_LIMIT + 1e-12)
@@ -50,7 +52,9 @@ def test_frenet_round_trip_within_a_millimetre(circuits):
         s = rng.uniform(0.0, tr.length_m, 2000)
         n = rng.uniform(-1.0, 1.0, 2000) * np.where(rng.random(2000) < 0.5, tr.width_left(s), tr.width_right(s))
         X, Y = tr.from_frenet(s, n)
-        s2, n2 = tr.to_frenet(X, Y)
+        # at Suzuka's bridge a ground point lies on two parts of the track: the guess picks one
+        guess = s + rng.uniform(-2.0, 2.0, 2000) if tr.notes and "bridge" in tr.notes[-1] else None
+        s2, n2 = tr.to_frenet(X, Y, s_guess_m=guess)
         ds = (s2 - s + 0.5 * tr.length_m) % tr.length_m - 0.5 * tr.length_m
         assert np.max(np.abs(ds)) < 1e-3 and np.max(np.abs(n2 - n)) < 1e-3
 
@@ -120,11 +124,57 @@ def test_bad_files_are_rejected_with_the_reason(text, message):
         parse_tum_csv(text, "bad")
 
 
-def test_figure_eight_centreline_is_rejected():
+def figure_eight(width_m=4.0):
     t = np.linspace(0, 2 * np.pi, 300, endpoint=False)
     x, y = 200 * np.sin(t), 100 * np.sin(2 * t)
-    with pytest.raises(TrackError, match="self-intersect"):
-        Track.from_arrays(x, y, np.full_like(x, 4.0), np.full_like(x, 4.0), name="eight")
+    return Track.from_arrays(x, y, np.full_like(x, width_m), np.full_like(x, width_m), name="eight")
+
+
+def test_figure_eight_with_a_bridge_is_accepted_and_its_frenet_map_works():
+    tr = figure_eight()
+    # the crossing is at the origin, passed at the start and at half the lap
+    assert len(tr.notes) == 1 and "bridge" in tr.notes[0]
+    # it turns 0 times, yet s, n and the lap are the arc length's: a closed loop of the right length
+    assert abs(tr.theta_rad[-1] - tr.theta_rad[0]) < 0.1
+    t = np.linspace(0, 2 * np.pi, 20001)
+    exact = np.sum(np.hypot(np.diff(200 * np.sin(t)), np.diff(100 * np.sin(2 * t))))
+    assert tr.length_m == pytest.approx(exact, rel=2e-3)
+    rng = np.random.default_rng(1)
+    s = rng.uniform(0.0, tr.length_m, 500)
+    n = rng.uniform(-3.0, 3.0, 500)
+    X, Y = tr.from_frenet(s, n)
+    # with the car's previous s as the guess the map is one-to-one, bridge included
+    s2, n2 = tr.to_frenet(X, Y, s_guess_m=s + rng.uniform(-2.0, 2.0, 500))
+    ds = (s2 - s + 0.5 * tr.length_m) % tr.length_m - 0.5 * tr.length_m
+    assert np.max(np.abs(ds)) < 1e-3 and np.max(np.abs(n2 - n)) < 1e-3
+    # away from the bridge no guess is needed
+    half = 0.5 * tr.length_m
+    far = np.minimum(s % half, half - s % half) > 30.0  # over 30 m of arc from s = 0 and s = L / 2
+    s3, n3 = tr.to_frenet(X[far], Y[far])
+    assert np.max(np.abs(n3 - n[far])) < 1e-3
+
+
+def test_a_file_folding_over_itself_nearby_is_rejected():
+    # a limacon: its small inner loop crosses the centreline 20 m of arc after itself
+    t = np.linspace(0, 2 * np.pi, 600, endpoint=False)
+    r = 60 + 70 * np.cos(t)
+    x, y = r * np.cos(t), r * np.sin(t)
+    with pytest.raises(TrackError, match="only 20.0 m apart along the track .* folds over itself"):
+        Track.from_arrays(x, y, np.full_like(x, 2.0), np.full_like(x, 2.0), name="limacon")
+
+
+def test_suzuka_a_real_figure_eight_loads_with_its_bridge():
+    tr = load_track(data_path("tracks", "Suzuka.csv"))
+    assert tr.length_m == pytest.approx(5807.0, rel=0.01)  # published lap length 5.807 km
+    (note,) = tr.notes
+    assert "bridge" in note
+    s_a, s_b = (float(v.split(" m")[0]) for v in note.split("s = ")[1:])
+    # the two parts at the bridge are at the same ground point, and cross at a large angle
+    xa, ya = tr.position(s_a)
+    xb, yb = tr.position(s_b)
+    assert math.hypot(xa - xb, ya - yb) < 3.0
+    angle = abs(np.angle(np.exp(1j * (tr.heading(s_a) - tr.heading(s_b)))))
+    assert 0.5 < angle < math.pi - 0.5
 
 
 def test_edges_crossing_across_a_narrow_waist_are_rejected():
