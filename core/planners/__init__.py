@@ -2,11 +2,14 @@
 integrator ("2di") and the kinematic bicycle baseline ("kinematic").
 
 Both implement :class:`nearlimits.core.planners.base.Planner`; build one with :func:`make_planner`.
+The shared machinery: ``frenet_mpc`` (the MPC), ``nlp`` (the staged NLP), ``solve_policy`` (the
+budgeted solve), ``viability`` (the speed bound); design notes in docs/planners.md.
 """
 
 from __future__ import annotations
 
 from .._errors import ParameterError
+from ..vehicle import berline
 from .base import Obstacle, Plan, Planner, PlannerState
 from .double_integrator import DoubleIntegratorPlanner
 from .kinematic import KinematicBicyclePlanner
@@ -22,8 +25,6 @@ def make_planner(name: str, track, vehicle=None, approximation=None, **options) 
         return DoubleIntegratorPlanner(track, approximation=approximation, vehicle=vehicle, **options)
     if name == "kinematic":
         if vehicle is None:
-            from ..vehicle import berline
-
             vehicle = berline()
         return KinematicBicyclePlanner(track, vehicle, **options)
     raise ParameterError("planner", f"unknown planner {name!r}; allowed values: {', '.join(PLANNER_NAMES)}")

@@ -42,6 +42,8 @@ import numpy as np
 
 from .._errors import ParameterError, check_number
 from ..approximation import ConvexApproximation, paper_approximation
+from ..tracking import braking_capability
+from ..vehicle import berline
 from .base import Plan, PlannerState
 from .frenet_mpc import FrenetMPC
 from .options import TRACK_MARGIN_M, HorizonOptions
@@ -77,9 +79,6 @@ class DoubleIntegratorPlanner(FrenetMPC):
         self.approximation = approximation
         self.approximation_margin = check_number("approximation_margin", approximation_margin, 0.5, 1.0)
         if straight_braking_mps2 is None:
-            from ..tracking import braking_capability
-            from ..vehicle import berline
-
             straight_braking_mps2 = braking_capability(vehicle if vehicle is not None else berline())
         self.straight_braking_mps2 = check_number("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
         self.vy_ratio_max = check_number("vy_ratio_max", vy_ratio_max, 0.0, 1.0)

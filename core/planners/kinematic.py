@@ -47,6 +47,7 @@ import casadi as ca
 import numpy as np
 
 from .._errors import ParameterError, check_number
+from ..tracking import braking_capability
 from ..vehicle import GRAVITY_MPS2, VehicleParams
 from .base import Plan, PlannerState
 from .frenet_mpc import FrenetMPC
@@ -98,8 +99,6 @@ class KinematicBicyclePlanner(FrenetMPC):
                               + 2.0 * vehicle.torque_rear_max_nm / vehicle.wheel_radius_m / vehicle.mass_kg,
                               self.mu * GRAVITY_MPS2)
         if straight_braking_mps2 is None:
-            from ..tracking import braking_capability
-
             straight_braking_mps2 = braking_capability(vehicle, self.mu)
         straight_braking_mps2 = check_number("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
         self.a_min_mps2 = -min(self.mu * GRAVITY_MPS2, straight_braking_mps2)
