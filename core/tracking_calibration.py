@@ -1,0 +1,97 @@
+"""What the tracking controller knows about its car, computed once from the vehicle's parameters and tire.
+
+Axle cornering stiffness, the linear understeer and side-slip gradients, the steady-state slip
+tables of the nonlinear tire curve, and the straight-line braking the plant can hold (also the
+planners' default deceleration bound). All are cached per vehicle: the controller never calls the
+tire model online.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax.numpy as jnp
+import numpy as np
+
+from .tire import magic_formula_forces
+from .vehicle import GRAVITY_MPS2, VehicleParams
+
+
+def axle_cornering_stiffness(vehicle: VehicleParams) -> tuple[float, float]:
+    """Front and rear axle cornering stiffness at the static loads, N/rad (two tires each)."""
+    fzf, _, fzr, _ = vehicle.static_wheel_loads_n
+    a = 1e-3
+    out = []
+    for fz in (fzf, fzr):
+        _, fy_p = magic_formula_forces(jnp.asarray(0.0), jnp.asarray(a), jnp.asarray(fz), 1.0, vehicle.tire)
+        _, fy_m = magic_formula_forces(jnp.asarray(0.0), jnp.asarray(-a), jnp.asarray(fz), 1.0, vehicle.tire)
+        out.append(2.0 * abs(float(fy_p - fy_m)) / (2 * a))
+    return out[0], out[1]
+
+
+@functools.lru_cache(maxsize=16)
+def braking_capability(vehicle: VehicleParams, mu: float = 1.0) -> float:
+    """Straight-line deceleration the plant can hold, m/s^2 (positive), with a 5 % margin.
+
+    Front: the brake torque limit 2 |T_f,min| / r_w or the front tires' grip under load transfer,
+    whichever is lower; rear likewise (the rear unloads as the car pitches forward).
+    """
+    m, g, h, L = vehicle.mass_kg, GRAVITY_MPS2, vehicle.cog_height_m, vehicle.wheelbase_m
+    a = mu * g
+    for _ in range(30):  # fixed point: the loads depend on the deceleration
+        fzf = m * (g * vehicle.lr_m + h * a) / L
+        fzr = m * (g * vehicle.lf_m - h * a) / L
+        ff = min(2.0 * -vehicle.torque_front_min_nm / vehicle.wheel_radius_m, mu * max(fzf, 0.0))
+        fr = min(2.0 * -vehicle.torque_rear_min_nm / vehicle.wheel_radius_m, mu * max(fzr, 0.0))
+        a = (ff + fr) / m
+    return 0.95 * a
+
+
+@functools.lru_cache(maxsize=16)
+def side_slip_gradient(vehicle: VehicleParams) -> float:
+    """M l_f / (L C_r), s^2/m: the linear car's CoM side-slip falls by this times a_y (rad)."""
+    _, cr = axle_cornering_stiffness(vehicle)
+    return vehicle.mass_kg * vehicle.lf_m / (vehicle.wheelbase_m * cr)
+
+
+@functools.lru_cache(maxsize=16)
+def understeer_gradient(vehicle: VehicleParams) -> float:
+    """Linear understeer gradient K_us = M/L (l_r/C_f - l_f/C_r), rad per (m/s^2)."""
+    cf, cr = axle_cornering_stiffness(vehicle)
+    return vehicle.mass_kg / vehicle.wheelbase_m * (vehicle.lr_m / cf - vehicle.lf_m / cr)
+
+
+SLIP_TABLE_POINTS = 48
+"""Points of the steady-state slip-angle tables (see :func:`axle_slip_tables`)."""
+
+
+@functools.lru_cache(maxsize=16)
+def axle_slip_tables(vehicle: VehicleParams) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """Steady-state slip angles of each axle against the lateral acceleration, from the tire curve.
+
+    Returns (a_y grid m/s^2, front slip rad, rear slip rad): in a steady turn at lateral
+    acceleration a_y the front axle carries M a_y l_r / L and the rear M a_y l_f / L; each slip is
+    the inverse of the axle's pure-lateral force curve (two tires at the static loads) up to 99 %
+    of the weaker axle's peak, the value there beyond it. At small a_y this is the linear car
+    (alpha = M a_y l / (L C)); near the limit the slip grows much faster, which the steering
+    feedforward (delta = L kappa + alpha_f - alpha_r) and the model side-slip (beta = l_r kappa -
+    alpha_r) of :func:`control_law` need.
+    """
+    fzf, _, fzr, _ = vehicle.static_wheel_loads_n
+    alpha = np.linspace(0.0, np.radians(20.0), 401)
+    m, L = vehicle.mass_kg, vehicle.wheelbase_m
+    ay_axle = []
+    for fz, lever in ((fzf, vehicle.lr_m), (fzr, vehicle.lf_m)):
+        _, fy = magic_formula_forces(jnp.zeros_like(alpha), jnp.asarray(alpha), jnp.full_like(alpha, fz), 1.0,
+                                     vehicle.tire)
+        ay = 2.0 * np.abs(np.asarray(fy)) * L / (m * lever)  # a_y this axle supports at each slip
+        peak = int(np.argmax(ay))
+        ay_axle.append((np.maximum.accumulate(ay[:peak + 1]), alpha[:peak + 1]))
+    ay_top = 0.99 * min(a[0][-1] for a in ay_axle)
+    grid = np.linspace(0.0, ay_top, SLIP_TABLE_POINTS)
+    tables = [np.interp(grid, a, al) for a, al in ay_axle]
+    return tuple(map(float, grid)), tuple(map(float, tables[0])), tuple(map(float, tables[1]))
+
+
+__all__ = ["SLIP_TABLE_POINTS", "axle_cornering_stiffness", "axle_slip_tables", "braking_capability",
+           "side_slip_gradient", "understeer_gradient"]
