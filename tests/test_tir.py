@@ -241,3 +241,19 @@ def test_missing_file_and_oversized_file_are_one_line_errors(tmp_path):
     big.write_text("$" * 1_000_001)
     with pytest.raises(NearLimitsError, match="larger than"):
         read_tir(big)
+
+
+@pytest.mark.slow
+def test_a_grippier_tire_file_widens_the_envelope():
+    """Same car, same seeded controls, 20 m/s: CommonRoad's tire (mu_y 1.05 at every load, stiffer
+    in cornering) against the book's (mu_y 0.99 - 0.145 dfz) reaches larger lateral accelerations."""
+    from nearlimits.core.envelope import sample_envelope
+    from nearlimits.core.fitting import fit_ellipse
+
+    out = {}
+    for name in ("pacejka-2006-205-60R15.tir", "commonroad-adams.tir"):
+        car = berline().replace(tire=read_tir(data_path("tires", name)).tire)
+        accel = np.asarray(sample_envelope(car, 20.0, 0.0, 1.0, 2000, seed=0).accel, dtype=float)
+        out[name] = (np.abs(accel[:, 1]).max(), fit_ellipse(accel)[1])
+    book, grippy = out["pacejka-2006-205-60R15.tir"], out["commonroad-adams.tir"]
+    assert grippy[0] > 1.08 * book[0] and grippy[1] > 1.08 * book[1]
