@@ -65,3 +65,40 @@ def test_codegen_can_be_switched_off_by_environment(spielberg, monkeypatch):
     monkeypatch.setenv("NEARLIMITS_CODEGEN", "0")
     assert not codegen.enabled()
     assert not make_planner("2di", spielberg, horizon_s=1.0).compiled
+
+
+def _velocity_rk4(v, u, h):
+    """One RK4 step of the 2DI's (v_x, v_y, psi_dot) under the body-frame CoM accelerations u =
+    (a_x, a_y, a_psi): v_x' = a_x + r v_y, v_y' = a_y - r v_x, r' = a_psi (no track in it)."""
+    def f(z):
+        vx, vy, r = z
+        return np.array([u[0] + r * vy, u[1] - r * vx, u[2]])
+    k1 = f(v)
+    k2 = f(v + 0.5 * h * k1)
+    k3 = f(v + 0.5 * h * k2)
+    k4 = f(v + h * k3)
+    return v + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def test_a_truncated_solve_is_kept_only_when_its_plan_follows_the_dynamics(spielberg):
+    """IPOPT starved to 3 iterations a replan (braking into Spielberg T1): some replans stop at the
+    limit. Such an iterate is used (counted as truncated) only when it is a drivable plan: at every
+    node the velocities follow from the previous node under the planned accelerations (the NLP's
+    own RK4 step) within the 1e-3 consistency tolerance; otherwise the replan is a failure."""
+    planner = make_planner("2di", spielberg, solver="ipopt", max_iter=3, **UNTIMED)
+    plan = planner.plan(PlannerState(380.0, 0.0, 0.0, 30.0, 0.0, 0.0))
+    h = planner.options.step_s
+    kept = 0
+    for _ in range(6):
+        state = PlannerState(*(float(np.interp(0.1, plan.t_s, a))
+                               for a in (plan.s_m, plan.n_m, plan.xi_rad, plan.vx_mps, plan.vy_mps, plan.yaw_rate_radps)))
+        plan = planner.plan(state)
+        if not (plan.success and plan.status == "Maximum_Iterations_Exceeded"):
+            continue
+        kept += 1
+        v = np.column_stack([plan.vx_mps, plan.vy_mps, plan.yaw_rate_radps])
+        u = np.column_stack([plan.ax_mps2, plan.ay_mps2, plan.apsi_radps2])
+        gaps = [np.max(np.abs(v[k + 1] - _velocity_rk4(v[k], u[k], h))) for k in range(len(u))]
+        assert max(gaps) <= 1e-3 + 1e-9
+    assert kept >= 1 and planner.stats["truncated"] == kept
+    assert planner.stats["failures"] >= 1  # and some iterates were not drivable: the fallback plan
