@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from nearlimits.server.io import data_path
+from nearlimits.storage import data_path
 
 EXE = [sys.executable, "-m", "nearlimits.server.cli"]
 
@@ -48,7 +48,7 @@ def test_malformed_obstacles_file_exits_2(tmp_path):
 
 
 def test_shipped_obstacle_file_loads():
-    from nearlimits.server.commands.drive import load_obstacles
+    from nearlimits.storage import load_obstacles
 
     obs = load_obstacles(data_path("obstacles", "spielberg-obstacles.json"))
     assert len(obs) >= 3 and all(o.radius_m > 0 for o in obs)

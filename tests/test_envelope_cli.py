@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from nearlimits.server import cli
-from nearlimits.server.io import load_approximation
+from nearlimits.storage import load_approximation
 
 
 def _run(monkeypatch, *args):
