@@ -90,8 +90,8 @@ def test_a_truncated_solve_is_kept_only_when_its_plan_follows_the_dynamics(spiel
     h = planner.options.step_s
     kept = 0
     for _ in range(6):
-        state = PlannerState(*(float(np.interp(0.1, plan.t_s, a))
-                               for a in (plan.s_m, plan.n_m, plan.xi_rad, plan.vx_mps, plan.vy_mps, plan.yaw_rate_radps)))
+        arrays = (plan.s_m, plan.n_m, plan.xi_rad, plan.vx_mps, plan.vy_mps, plan.yaw_rate_radps)
+        state = PlannerState(*(float(np.interp(0.1, plan.t_s, a)) for a in arrays))  # the plan followed
         plan = planner.plan(state)
         if not (plan.success and plan.status == "Maximum_Iterations_Exceeded"):
             continue
