@@ -20,7 +20,7 @@ from pathlib import Path
 
 from nearlimits.core.closed_loop import drive
 from nearlimits.core.track import parse_tum_csv
-from nearlimits.server.io import data_path, write_json
+from nearlimits.storage import data_path, write_json
 
 
 def main() -> None:
@@ -35,7 +35,8 @@ def main() -> None:
     if args.tracks:
         wanted = {t.lower() for t in args.tracks.split(",")}
         files = [f for f in files if f.stem.lower() in wanted]
-    print(f"# bench_drive {datetime.date.today()} on {platform.node()} ({os.cpu_count()} cores), planner {args.planner}")
+    print(f"# bench_drive {datetime.date.today()} on {platform.node()} ({os.cpu_count()} cores), "
+          f"planner {args.planner}")
     print("| circuit | length (m) | end | lap time (s) | violations (max m) | solve median / p95 / max (ms) | missed | "
           "RMS / max lat. err (m) | max a_y (g) | max speed (m/s) | sim/wall |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -47,8 +48,12 @@ def main() -> None:
         wall = time.perf_counter() - t0
         m = res.metrics
         st = m["solve_time_ms"]
-        lap = f"{m['lap_time_s']:.2f}" if m["lap_time_s"] is not None else f"- ({m['distance_m']:.0f} m in {m['sim_time_s']:.1f} s)"
-        print(f"| {track.name} | {track.length_m:.0f} | {m['end_reason']} | {lap} | {m['track_violations']} ({m['max_track_violation_m']:.2f}) | "
+        if m["lap_time_s"] is not None:
+            lap = f"{m['lap_time_s']:.2f}"
+        else:
+            lap = f"- ({m['distance_m']:.0f} m in {m['sim_time_s']:.1f} s)"
+        print(f"| {track.name} | {track.length_m:.0f} | {m['end_reason']} | {lap} | "
+              f"{m['track_violations']} ({m['max_track_violation_m']:.2f}) | "
               f"{st['median']:.1f} / {st['p95']:.1f} / {st['max']:.1f} | {m['missed_deadlines']} / {m['replans']} | "
               f"{m['rms_lateral_error_m']:.3f} / {m['max_lateral_error_m']:.3f} | {m['max_lateral_accel_g']:.2f} | "
               f"{m['max_speed_mps']:.1f} | {m['sim_time_s'] / wall:.2f} |", flush=True)

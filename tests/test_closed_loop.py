@@ -6,19 +6,25 @@ Cost on 2 shared cores: about 60-90 s (JIT compile of the period integrator ~5 s
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from nearlimits.core import berline, initial_state
-from nearlimits.core.tracking import TrackingGains, braking_capability, reference_from_samples, run_period, understeer_gradient
-from nearlimits.core.closed_loop import drive
+from nearlimits.core.closed_loop import configure, drive
+from nearlimits.core.drive_loop import init, step
+from nearlimits.core.drive_metrics import collision_count, count_runs
 from nearlimits.core.planners import Obstacle, Plan, PlannerState
 from nearlimits.core.track import Track, parse_tum_csv
-from nearlimits.server.io import data_path
+from nearlimits.core.tracking import (
+    TrackingGains,
+    braking_capability,
+    reference_from_samples,
+    run_period,
+    understeer_gradient,
+)
+from nearlimits.storage import data_path
 
 VEH = berline()
 
@@ -86,7 +92,8 @@ def test_braking_capability_is_the_front_brake_limit():
 
 def _ring(radius=80.0, width=6.0) -> Track:
     phi = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
-    return Track.from_arrays(radius * np.cos(phi), radius * np.sin(phi), np.full(400, width), np.full(400, width), name="ring")
+    return Track.from_arrays(radius * np.cos(phi), radius * np.sin(phi), np.full(400, width), np.full(400, width),
+                             name="ring")
 
 
 class CentrelinePlanner:
@@ -195,6 +202,53 @@ def test_cancel_stops_promptly(ring):
     assert res.metrics["cancelled"] and not res.metrics["completed"]
     assert res.metrics["sim_time_s"] == pytest.approx(0.5)
     assert res.metrics["replans"] == 5
+
+
+def test_two_laps_each_take_one_lap_length_at_the_planned_speed(ring):
+    # a rolling start 30 m before the line at the plan's own speed: every lap is 2 pi 80 m at 15 m/s
+    m = drive(ring, CentrelinePlanner(ring, speed=15.0), laps=2, start_s_m=-30.0, start_speed_mps=15.0).metrics
+    assert m["completed"] and m["laps"] == 2
+    assert m["distance_m"] == pytest.approx(2 * ring.length_m, rel=1e-12)
+    assert len(m["lap_times_s"]) == 2
+    for lap in m["lap_times_s"]:
+        assert lap == pytest.approx(ring.length_m / 15.0, rel=0.01)
+    assert sum(m["lap_times_s"]) == pytest.approx(m["sim_time_s"], abs=1e-9)
+
+
+def _ring_config(ring, planner, **overrides):
+    args = dict(vehicle=None, laps=1, obstacles=(), approximation=None, replan_hz=10.0, max_time_s=None,
+                distance_m=None, start_s_m=0.0, start_speed_mps=15.0, mu=1.0, gains=None, planner_options=None,
+                wait_for_planner=False, replay_hz=20.0)
+    return configure(ring, planner, **(args | overrides))
+
+
+def test_a_step_is_one_period_and_leaves_its_input_unchanged(ring):
+    config = _ring_config(ring, CentrelinePlanner(ring, speed=15.0))
+    s0 = init(config)
+    plant0 = s0.plant.copy()
+    s1 = step(config, s0)
+    again = step(config, s0)
+    # the input state is untouched, and the same state steps to the same plant state
+    assert s0.k == 0 and s0.t_s == 0.0 and s0.logs == () and np.array_equal(s0.plant, plant0)
+    assert np.array_equal(s1.plant, again.plant)
+    # one 0.1 s period at 15 m/s on the plan: 1.5 m along the centreline, one replan, 2 replay samples at 20 Hz
+    assert s1.k == 1 and s1.t_s == pytest.approx(0.1) and s1.end_reason is None
+    assert s1.distance_m == pytest.approx(1.5, rel=0.01)
+    assert len(s1.replans) == 1 and len(s1.logs) == 1 and len(s1.logs[0].t_s) == 2
+
+
+def test_a_disc_touching_the_footprint_is_a_contact():
+    # car at the origin heading +X: the footprint's front edge is at x = l_f, its sides at
+    # |y| = half track + tire half-width; a disc 1 cm clear of an edge is no contact, 1 cm into it is
+    hw = VEH.half_track_m + VEH.tire_half_width_m
+    pose = (np.zeros(1), np.zeros(1), np.zeros(1))
+    for ox, oy in [(VEH.lf_m + 1.0, 0.0), (0.0, hw + 1.0), (-VEH.lr_m - 1.0, 0.3)]:
+        assert collision_count(VEH, *pose, [(ox, oy, 0.99)]) == 0
+        assert collision_count(VEH, *pose, [(ox, oy, 1.01)]) == 1
+    # rotated by 90 degrees the front edge faces +Y
+    assert collision_count(VEH, np.zeros(1), np.zeros(1), np.full(1, np.pi / 2), [(0.0, VEH.lf_m + 1.0, 1.01)]) == 1
+    # one contact episode per maximal run of touching samples
+    assert count_runs(np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)) == 3
 
 
 def test_bad_arguments_are_named(ring):
