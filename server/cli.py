@@ -11,7 +11,7 @@ import sys
 
 import typer
 
-from .commands import drive, envelope, serve, simulate
+from .commands import drive, envelope, export, serve, simulate
 
 app = typer.Typer(
     name="nearlimits",
@@ -27,7 +27,7 @@ def _root() -> None:
 
 
 # Each module defines ``register(app)``.
-COMMAND_MODULES = (simulate, envelope, drive, serve)
+COMMAND_MODULES = (simulate, envelope, drive, export, serve)
 
 for _module in COMMAND_MODULES:
     _module.register(app)
