@@ -1,18 +1,25 @@
 """Race lines: the minimum-curvature line of a track, and the :class:`RaceLine` every method returns.
 
-Minimum curvature (Braghin et al. 2008; the formulation of TUM's ``opt_min_curv``): the line is
-the centreline shifted by a lateral offset n_i along the centreline's normal at each point of a
-uniform grid (step ``step_m``), P_i = C_i + n_i N_i. Its curvature in the grid's parameter is
-kappa_i = (x'_i y''_i - y'_i x''_i) / |r'_i|^3 (periodic central differences); with the first
-derivatives x', y' frozen at the current line, kappa is linear in n, so minimising sum kappa_i^2
-under the box bounds
+Minimum curvature (Braghin et al. 2008; the problem of TUM's ``opt_min_curv``): the line is the
+centreline shifted by a lateral offset n_i along the centreline's normal at each of the track's
+samples (about 1 m apart), P_i = C_i + n_i N_i, and it minimises sum kappa_i^2 under the box
+bounds
 
     -w_right_i + h <= n_i <= w_left_i - h,   h = half_track_m + tire_half_width_m + margin_m
 
-is a convex QP (sparse, banded with the periodic wrap), solved by OSQP through CasADi's ``qpsol``.
-The derivatives are then re-frozen at the new line and the QP solved again (``iterations``, 3 by
-default: the lap time of the QSS profile changes by < 0.1 % after the second). The line is closed
-(periodic) by construction. The margin (``MARGIN_M``, 0.15 m) is the planners' track margin.
+(the bounds hold at every sample of the line that is returned, no interpolation). kappa_i =
+(x'_i y''_i - y'_i x''_i) / |r'_i|^3 with periodic central differences in the sample index. It is
+linearised in n around the current line (its full Jacobian, first derivatives and |r'| included)
+and the resulting convex QP solved; ``iterations`` (8) such Gauss-Newton steps. They converge
+slowly near the end: on Spielberg the QSS lap is 117.84, 116.00, 115.79 and 115.73 s after 1, 3,
+8 and 12 steps (sum of kappa^2 0.2621, 0.2495, 0.2491, 0.2487 1/m). TUM's linearisation freezes x', y' and |r'| at the
+reference line instead: that keeps only the x'', y'' terms, whose derivative has the opposite
+sign on a ring (moving inwards shrinks |r''| faster than |r'|^3 is allowed to), so it drives the
+line to the INNER edge of a ring, where the true minimum is the outer one (our first version did
+exactly that; tests/test_raceline.py checks the ring). The margin (``MARGIN_M``, 0.15 m) is the
+planners' track margin. The QP is badly conditioned (H = J^T J ~ D2^T D2 grows with k^4): OSQP
+stopped at 'solved inaccurate' on Spielberg at eps 1e-7, so it is solved by an interior point with
+a direct sparse factorisation (IPOPT + MUMPS), about 0.2 s a step on a 4-6 km circuit.
 
 A :class:`RaceLine` holds one sample per centreline sample of the track (``track_s_m``, the
 offset ``n_m`` there), the line's own arc length, position, heading (ENU: 0 = +x east, counter-
@@ -39,8 +46,7 @@ MARGIN_M = 0.15
 """Kept between the car's tire edges and each track edge, m (the planners' TRACK_MARGIN_M)."""
 IPOPT_QP_OPTIONS = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
                                                   "hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes"}}
-"""The QP is badly conditioned (H ~ D2^T D2 grows with k^4): OSQP stopped at 'solved inaccurate' on
-Spielberg at eps 1e-7, so an interior point with a direct sparse factorisation (IPOPT + MUMPS) solves it."""
+"""IPOPT on the minimum-curvature QP (see the module doc for why not OSQP)."""
 METHODS = ("mincurv", "mintime", "centreline")
 
 
@@ -161,60 +167,58 @@ def _csc_to_casadi(m: sp.spmatrix) -> ca.DM:
     return ca.DM(pattern, m.data.tolist())
 
 
-def min_curvature_offsets(track: Track, half_width_m: float, step_m: float = 2.0, iterations: int = 3):
-    """Offsets n (m, on a uniform grid of about ``step_m``) of the minimum-curvature line, and the
-    grid's centreline s (m); see the module doc. Raises NearLimitsError where the track is
-    narrower than 2 half_width_m or the QP fails."""
-    check_number("step_m", step_m, 0.5, 10.0, "m")
-    k = max(20, int(round(track.length_m / step_m)))
-    h = track.length_m / k
-    s = np.arange(k) * h
-    theta = np.asarray(track.heading(s))
-    cx, cy = (np.asarray(c) for c in track.position(s))
+def min_curvature_offsets(track: Track, half_width_m: float, iterations: int = 8):
+    """Offsets n (m, at the track's samples) of the minimum-curvature line, and the solve time (s);
+    see the module doc. NearLimitsError where the track is narrower than 2 half_width_m or the QP
+    fails."""
+    k = len(track.s_m)
+    h = track.step_m
+    theta = np.asarray(track.theta_rad)
+    cx, cy = np.asarray(track.x_m), np.asarray(track.y_m)
     nx, ny = -np.sin(theta), np.cos(theta)
-    lb = -track.width_right(s) + half_width_m
-    ub = track.width_left(s) - half_width_m
+    lb = -np.asarray(track.w_right_m) + half_width_m
+    ub = np.asarray(track.w_left_m) - half_width_m
     if np.any(lb > ub):
         i = int(np.argmax(lb - ub))
         raise NearLimitsError(f"track {track.name!r} is narrower than the car plus margins "
-                              f"({2 * half_width_m:.2f} m) at s = {s[i]:.1f} m")
+                              f"({2 * half_width_m:.2f} m) at s = {track.s_m[i]:.1f} m")
     d1, d2 = _periodic_diff_matrices(k, h)
-    # kappa(n) = (x' y'' - y' x'') / |r'|^3 with x', y' frozen: y'' = D2 (cy + ny n), x'' = D2 (cx + nx n)
-    d2nx, d2ny = d2 @ sp.diags(nx), d2 @ sp.diags(ny)
+    d1x, d1y, d2x, d2y = d1 @ sp.diags(nx), d1 @ sp.diags(ny), d2 @ sp.diags(nx), d2 @ sp.diags(ny)
     n = np.clip(np.zeros(k), lb, ub)
     qp = None
     t0 = time.perf_counter()
     for _ in range(iterations):
         x, y = cx + nx * n, cy + ny * n
-        xp, yp = d1 @ x, d1 @ y
-        q = np.hypot(xp, yp) ** 3
-        M = sp.diags(xp / q) @ d2ny - sp.diags(yp / q) @ d2nx
-        c = (xp * (d2 @ cy) - yp * (d2 @ cx)) / q
-        H = (M.T @ M).tocsc()
-        g = M.T @ c
+        xp, yp, xpp, ypp = d1 @ x, d1 @ y, d2 @ x, d2 @ y
+        r2 = xp * xp + yp * yp
+        q = r2**1.5
+        kap = (xp * ypp - yp * xpp) / q
+        # Jacobian of kappa(n): d kappa = dN / q - 3 kappa (x' dx' + y' dy') / |r'|^2, N = x' y'' - y' x''
+        J = (sp.diags(ypp / q - 3.0 * kap * xp / r2) @ d1x + sp.diags(-xpp / q - 3.0 * kap * yp / r2) @ d1y
+             + sp.diags(xp / q) @ d2y - sp.diags(yp / q) @ d2x)
+        H = (J.T @ J).tocsc()
+        g = J.T @ (kap - J @ n)  # minimise |kap + J (m - n)|^2 over the new offsets m
+        Hd = _csc_to_casadi(H)
         if qp is None:
-            xs, hs, gs = ca.SX.sym("n", k), ca.SX.sym("H", ca.Sparsity(_csc_to_casadi(H).sparsity())), ca.SX.sym("g", k)
+            xs, gs = ca.SX.sym("n", k), ca.SX.sym("g", k)
+            hs = ca.SX.sym("H", Hd.sparsity())
             qp = ca.nlpsol("mincurv", "ipopt", {"x": xs, "p": ca.vertcat(*hs.nonzeros(), gs),
                                                "f": 0.5 * ca.bilin(hs, xs, xs) + ca.dot(gs, xs)}, IPOPT_QP_OPTIONS)
-        Hd = _csc_to_casadi(H)
         sol = qp(x0=ca.DM(n), lbx=ca.DM(lb), ubx=ca.DM(ub), p=ca.vertcat(ca.DM(Hd.nonzeros()), ca.DM(g)))
         if not qp.stats()["success"]:
             raise NearLimitsError(f"minimum-curvature QP failed on {track.name!r}: {qp.stats()['return_status']}")
         n = np.clip(np.asarray(sol["x"]).ravel(), lb, ub)
-    return s, n, time.perf_counter() - t0
+    return n, time.perf_counter() - t0
 
 
 def min_curvature_line(track: Track, vehicle: VehicleParams, limits: GripLimits, *, margin_m: float = MARGIN_M,
-                       step_m: float = 2.0, iterations: int = 3) -> RaceLine:
+                       iterations: int = 8) -> RaceLine:
     """The minimum-curvature line of ``track`` for ``vehicle`` with its QSS profile under ``limits``."""
     if not isinstance(track, Track):
         raise ParameterError("track", f"must be a Track, got {type(track).__name__}")
     iterations = int(check_number("iterations", iterations, 1, 20))
     half = line_half_width(vehicle, margin_m)
-    s_grid, n_grid, solve_s = min_curvature_offsets(track, half, step_m, iterations)
-    ss = np.append(s_grid, track.length_m)
-    n = CubicSpline(ss, np.append(n_grid, n_grid[0]), bc_type="periodic")(track.s_m)
-    over = float(np.max(np.maximum(n - (track.w_left_m - half), -track.w_right_m + half - n)))
-    info = {"solve_time_s": solve_s, "iterations": iterations, "grid_step_m": float(track.length_m / len(s_grid)),
-            "margin_m": margin_m, "half_width_m": half, "max_bound_excess_m": over}
+    n, solve_s = min_curvature_offsets(track, half, iterations)
+    info = {"solve_time_s": solve_s, "iterations": iterations, "grid_step_m": track.step_m, "margin_m": margin_m,
+            "half_width_m": half}
     return offset_line(track, n, limits, "mincurv", info)

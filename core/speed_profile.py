@@ -2,13 +2,18 @@
 
 The car is a point following the line at speed v(s) with its heading on the line (no side slip):
 tangential acceleration a_x = v dv/ds, normal acceleration a_y = v^2 kappa, yaw rate v kappa and
-yaw acceleration a_psi = d(v kappa)/dt = a_x kappa + v^2 dkappa/ds. At each point the feasible a_x
+yaw acceleration a_psi = d(v kappa)/dt = a_x kappa + v^2 dkappa/ds, of which the polytope sees
+the transient part v^2 dkappa/ds. The a_x kappa part (|a_x| kappa, at most ~0.5 rad/s^2 against
+b = 5.6-9.8) is left out: evaluated at a segment's start it makes the forward pass unstable where
+a yaw row binds (on a circle the row 1.1 a_y + a_x kappa <= b gives a_x <= (b - 1.1 a_y) / kappa,
+and at 1 m steps v^2 overshoots the steady speed by -1.2 times its last error each step: the
+profile came out oscillating by 0.1 % round the steady speed). At each point the feasible a_x
 form an interval [lo(v), hi(v)], the intersection of (all of them the approximation's, plus one
 car limit):
 
     (a_x / alpha)^2 + (a_y / beta)^2 <= 1                 the ellipse
     a_X^min(v) <= a_x <= a_X^max(v)                        the speed-dependent bounds (drive)
-    A [a_x, a_y, a_psi] <= b                               the polytope, with a_psi as above
+    A [a_x, a_y, a_psi] <= b                               the polytope, a_psi = v^2 dkappa/ds
     a_x >= -B sqrt(1 - (a_y / beta)^2)                     straight-line braking B of the car,
                                                            combined with cornering on an ellipse
 B is ``core.tracking.braking_capability`` (7.3 m/s^2 for the berline: the brakes' torque, not the
@@ -90,7 +95,7 @@ def ax_interval(limits: GripLimits, v_mps, kappa_1pm, dkappa_1pm2):
     lo = np.maximum(np.maximum(-a.alpha_mps2 * root, -limits.braking_mps2 * root), a.ax_min(v))
     hi = np.minimum(a.alpha_mps2 * root, a.ax_max(v))
     for (c0, c1, c2), bi in zip(a.A, a.b):
-        coef = c0 + c2 * kap  # row . (a_x, a_y, a_x kappa + v^2 dkappa) <= b
+        coef = np.full_like(kap, c0)  # row . (a_x, a_y, v^2 dkappa) <= b (a_x kappa left out: module doc)
         rhs = bi - c1 * ay - c2 * v * v * dkap
         safe = np.where(np.abs(coef) > 1e-12, coef, 1.0)
         bound = rhs / safe
@@ -157,7 +162,7 @@ def _scalar_bounds(limits: GripLimits):
         lo = max(-alpha * root, -brake * root, sum(c * v**k for k, c in enumerate(cmin)))
         hi = min(alpha * root, sum(c * v**k for k, c in enumerate(cmax)))
         for c0, c1, c2, bi in rows:
-            coef = c0 + c2 * kap
+            coef = c0
             rhs = bi - c1 * ay - c2 * v * v * dkap
             if coef > 1e-12:
                 hi = min(hi, rhs / coef)
