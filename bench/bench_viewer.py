@@ -17,23 +17,24 @@ import platform
 import time
 
 import numpy as np
+import viser
+
+from nearlimits.core import preset
+from nearlimits.services import COARSE_SAMPLES, EnvelopeQuery, Runtime
+from nearlimits.web.envelope_view import DEBOUNCE_S, EnvelopePanel
 
 
 def main() -> None:
-    import viser
-
-    from nearlimits.web.envelope_view import COARSE_SAMPLES, DEBOUNCE_S, EnvelopeCache, EnvelopePanel, EnvelopeQuery, chunked_result
-
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=20_000)
     ap.add_argument("--moves", type=int, default=3)
     args = ap.parse_args()
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    cache = EnvelopeCache()
+    envelopes = Runtime.create(cache_size=256).envelopes
     t0 = time.perf_counter()
-    chunked_result(cache, EnvelopeQuery("berline", 20.0, 0.0, 0.95, args.samples), COARSE_SAMPLES)
+    envelopes.progressive(EnvelopeQuery(preset("berline"), 20.0, 0.0, 0.95, args.samples), COARSE_SAMPLES)
     print(f"warm-up (JIT + first samples): {time.perf_counter() - t0:.1f} s")
-    panel = EnvelopePanel(server.gui, server.scene, cache)
+    panel = EnvelopePanel(server.gui, server.scene, envelopes)
     panel.n.value = args.samples
     rows = []
     for mu in np.linspace(0.9, 0.5, args.moves):

@@ -132,7 +132,9 @@ def main() -> int:
         time.sleep(0.3)
         status = httpx.get(url + job["url"]).json()
         after = httpx.post(url + "/api/envelope", json={**body, "seed": 4242}, timeout=args.timeout_s)
+        listed = {j["id"]: j["status"] for j in httpx.get(url + "/api/jobs").json()}
         out["failing_job"] = {"status": status["status"], "error": status["error"],
+                              "listed_by_api_jobs": listed.get(job["id"]),
                               "server_still_serves": after.status_code == 200}
     finally:
         server.send_signal(signal.SIGINT)

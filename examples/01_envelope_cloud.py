@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from nearlimits.services import Runtime
 from nearlimits.web import ViewerApp
 
 
@@ -23,7 +24,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, default=8080, help="port asked of viser (it moves up when taken)")
     args = parser.parse_args()
-    viewer = ViewerApp(host="127.0.0.1", port=args.port)
+    viewer = ViewerApp(Runtime.create(), host="127.0.0.1", port=args.port)  # no data folder: nothing on disk
     viewer.warm_up()  # compile the sampler for the default condition before the first tab asks
     note = f" (port {args.port} was taken)" if viewer.moved else ""
     print(f"envelope view: http://127.0.0.1:{viewer.port}{note}")

@@ -1,7 +1,8 @@
 """Circuit replay: the 2DI planner and the kinematic bicycle driving Spielberg side by side.
 
-Runs a short closed loop for each planner (nearlimits.core.closed_loop.drive, the 9-DoF plant
-following each planner's plans), then replays both in real time on the track: the cars as
+Runs a short closed loop for each planner as jobs of a services.Runtime (the 9-DoF plant following
+each planner's plans; the same compare job as POST /api/jobs/compare), then replays both in real
+time on the track: the cars as
 body-shaped boxes, the plan in force as a thick line, the driven path coloured by speed, the
 obstacle as a yellow cylinder, and speed and lateral-acceleration plots. Play/pause, scrub, change
 playback speed, or press "Drive (closed loop)" to compute new runs from the page.
@@ -16,9 +17,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from nearlimits.core.closed_loop import drive
-from nearlimits.core.planners.base import Obstacle
-from nearlimits.server.io import load_track
+from nearlimits.core.planners import Obstacle
+from nearlimits.services import DriveInputs, Runtime
+from nearlimits.storage import load_track
 from nearlimits.web import ViewerApp
 
 
@@ -29,19 +30,25 @@ def main() -> None:
     parser.add_argument("--port", type=int, default=8080)
     args = parser.parse_args()
     track = load_track(args.track)
-    viewer = ViewerApp(host="127.0.0.1", port=args.port, track_loader=load_track)
+    runtime = Runtime.create()
+    viewer = ViewerApp(runtime, host="127.0.0.1", port=args.port)
     obstacle = Obstacle(s_m=180.0, n_m=0.5, radius_m=1.0)
-    for planner, label in (("2di", "2DI"), ("kinematic", "kinematic")):
-        t0 = time.perf_counter()
-        result = drive(track, planner=planner, max_time_s=args.seconds, obstacles=(obstacle,))
-        print(f"{label}: {args.seconds:g} s driven in {time.perf_counter() - t0:.1f} s of compute")
-        viewer.replays.add(f"{label}, {track.name}", result.replay)
+    t0 = time.perf_counter()
+    job = runtime.submit_compare(DriveInputs(track, max_time_s=args.seconds, obstacles=(obstacle,)))
+    while job.status in ("queued", "running"):
+        time.sleep(0.5)
+    if job.status != "succeeded":
+        raise SystemExit(f"compare job {job.status}: {job.error}")
+    # The job's replays are in the runtime's registry, so the viewer already lists them.
+    print(f"both planners: {args.seconds:g} s driven each in {time.perf_counter() - t0:.1f} s of compute: "
+          + ", ".join(e.name for e in runtime.replays.for_job(job.id)))
     print(f"circuit view: http://127.0.0.1:{viewer.port}  (View -> Circuit)")
     try:
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         viewer.stop()
+        runtime.close()
 
 
 if __name__ == "__main__":

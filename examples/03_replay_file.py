@@ -12,7 +12,8 @@ import argparse
 import time
 from pathlib import Path
 
-from nearlimits.server.io import load_track, read_json
+from nearlimits.services import Runtime
+from nearlimits.storage import read_json
 from nearlimits.web import ViewerApp
 
 
@@ -21,10 +22,11 @@ def main() -> None:
     parser.add_argument("files", nargs="+", type=Path)
     parser.add_argument("--port", type=int, default=8080)
     args = parser.parse_args()
-    viewer = ViewerApp(host="127.0.0.1", port=args.port, track_loader=load_track)
+    runtime = Runtime.create()
+    viewer = ViewerApp(runtime, host="127.0.0.1", port=args.port)  # finds each replay's track by name
     for path in args.files[:2]:
         data = read_json(path, "replay")
-        viewer.replays.add(path.stem, data.get("replay", data))
+        runtime.replays.add(path.stem, data.get("replay", data))
     print(f"circuit view: http://127.0.0.1:{viewer.port}  (View -> Circuit)")
     try:
         while True:

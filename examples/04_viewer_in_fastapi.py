@@ -13,6 +13,7 @@ import uvicorn
 from fastapi import FastAPI
 
 from nearlimits.server.viewer import attach_viewer
+from nearlimits.services import Runtime
 
 
 class Settings:
@@ -26,7 +27,7 @@ def main() -> None:
     def hello() -> dict:
         return {"viewer": "/viewer/"}
 
-    handle = attach_viewer(app, Settings())
+    handle = attach_viewer(app, Runtime.create(), Settings())  # the viewer's jobs, cache and tracks
     print(handle.describe())
     try:
         uvicorn.run(app, host="127.0.0.1", port=8000, workers=1)  # one worker: viser lives here
