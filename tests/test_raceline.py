@@ -173,3 +173,62 @@ def test_bad_inputs_are_named_errors(car, limits):
         grip_limits(limits.approximation, car, 3.0)
     with pytest.raises(ParameterError, match="braking_mps2"):
         GripLimits(limits.approximation, -1.0)
+
+
+def _cli_app():
+    import typer
+
+    from nearlimits.server.commands import raceline as raceline_command
+
+    app = typer.Typer()
+
+    @app.callback()
+    def _root() -> None:
+        """test app"""
+
+    raceline_command.register(app)
+    return app
+
+
+def egg_csv(path):
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    x, y = 150 * np.cos(t), 80 * np.sin(t) * (1 + 0.3 * np.cos(2 * t))
+    rows = [f"{a:.6f},{b:.6f},5.0,5.0" for a, b in zip(x, y)]
+    path.write_text("# x_m,y_m,w_tr_right_m,w_tr_left_m\n" + "\n".join(rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("method", ["mincurv", "mintime"])
+def test_raceline_command_writes_the_tum_csv_and_its_summary(tmp_path, method):
+    from typer.testing import CliRunner
+
+    from nearlimits.storage.trajectory import read_race_trajectory
+
+    out = tmp_path / "traj_race_cl.csv"
+    res = CliRunner().invoke(_cli_app(), ["raceline", "--track", str(egg_csv(tmp_path / "egg.csv")),
+                                          "--method", method, "--mu", "0.8", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(out.with_suffix(".json").read_text())
+    traj = read_race_trajectory(out)
+    assert summary["method"] == method and summary["mu"] == 0.8
+    assert summary["lap_time_s"] < summary["centreline_lap_time_s"]
+    # the CSV holds the summary's profile, and its lap time is the profile's
+    assert np.allclose(traj.vx_mps, summary["profile"]["v_mps"], rtol=1e-12)
+    ds = np.diff(np.append(traj.s_m, traj.length_m))
+    assert np.sum(2 * ds / (traj.vx_mps + np.roll(traj.vx_mps, -1))) == pytest.approx(summary["lap_time_s"], rel=1e-9)
+    # mu 0.8 scales the approximation: no lateral acceleration above 0.8 x the paper's beta
+    assert np.max(np.abs(summary["profile"]["ay_mps2"])) <= 0.8 * paper_approximation().beta_mps2 + 1e-9
+    if method == "mintime":
+        assert summary["info"]["ocp_lap_time_s"] < summary["info"]["mincurv_qss_lap_time_s"]
+
+
+def test_raceline_command_rejects_bad_arguments(tmp_path):
+    from typer.testing import CliRunner
+
+    res = CliRunner().invoke(_cli_app(), ["raceline", "--mu", "5", "--out", str(tmp_path / "t.csv")])
+    assert isinstance(res.exception, ParameterError) and res.exception.field == "mu"
+    res = CliRunner().invoke(_cli_app(), ["raceline", "--method", "fast", "--out", str(tmp_path / "t.csv")])
+    assert isinstance(res.exception, ParameterError) and res.exception.field == "method"
+    res = CliRunner().invoke(_cli_app(), ["raceline", "--out", str(tmp_path / "t.json")])
+    assert isinstance(res.exception, ParameterError) and res.exception.field == "out"
+    assert not list(tmp_path.iterdir())

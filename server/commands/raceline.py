@@ -1,0 +1,81 @@
+"""``nearlimits raceline``: the minimum-curvature or minimum-time race line of a circuit with its
+QSS speed profile, written as TUM's ``traj_race_cl.csv`` plus a JSON summary beside it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+METHODS = ("mincurv", "mintime")
+
+
+def compute_raceline(track, vehicle, approximation, method: str = "mincurv", mu: float | None = None,
+                     margin_m: float = 0.15, step_m: float = 4.0):
+    """The race line of ``track`` for ``vehicle`` (``method`` 'mincurv' or 'mintime') on a road of
+    friction ``mu`` (None: the approximation's own), with the centreline's QSS lap for comparison."""
+    from nearlimits.core import ParameterError
+    from nearlimits.core.raceline import centreline, min_curvature_line
+    from nearlimits.core.raceline_mintime import min_time_line
+    from nearlimits.core.speed_profile import grip_limits
+
+    if method not in METHODS:
+        raise ParameterError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    limits = grip_limits(approximation, vehicle, mu)
+    line = min_curvature_line(track, vehicle, limits, margin_m=margin_m)
+    if method == "mintime":
+        line = min_time_line(track, vehicle, limits, margin_m=margin_m, step_m=step_m, warm=line)
+    return line, centreline(track, limits)
+
+
+def write_outputs(out: Path, line, base, track_name: str, vehicle_name: str) -> Path:
+    """Write the TUM CSV at ``out`` and the JSON summary beside it (same name, .json); returns the JSON path."""
+    from nearlimits.core import ParameterError
+    from nearlimits.storage import write_json
+    from nearlimits.storage.trajectory import from_race_line, write_race_trajectory
+
+    out = Path(out)
+    if out.suffix.lower() != ".csv":
+        raise ParameterError("out", f"must be a .csv file (the JSON summary goes beside it), got {str(out)!r}")
+    comment = (f"nearlimits {line.method} race line, {track_name}, {vehicle_name}, mu {line.mu:g}, "
+               f"QSS lap {line.lap_time_s:.3f} s")
+    write_race_trajectory(out, from_race_line(line), (comment, ""))
+    summary = line.summary()
+    summary.update(track=track_name, vehicle=vehicle_name, centreline_lap_time_s=base.lap_time_s,
+                   trajectory_csv=out.name, heading_convention="psi_rad in the CSV: 0 = north (+y), counter-clockwise")
+    json_path = out.with_suffix(".json")
+    write_json(json_path, summary)
+    return json_path
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def raceline(
+        track: Optional[str] = typer.Option(None, help="Circuit: a shipped name (e.g. Monza) or a TUM CSV file (default: Spielberg)."),
+        vehicle: Optional[str] = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        approximation: Optional[Path] = typer.Option(None, help="Convex approximation JSON (default: the paper's constants)."),
+        method: str = typer.Option("mincurv", help="mincurv (minimum-curvature QP) or mintime (minimum-time OCP on the 2DI)."),
+        mu: Optional[float] = typer.Option(None, help="Road friction coefficient, 0.05 to 2 (default: the approximation's, 1)."),
+        margin: float = typer.Option(0.15, help="Kept between the tires and each track edge, m (0 to 5)."),
+        step: float = typer.Option(4.0, help="Grid step of the minimum-time OCP, m (1 to 20)."),
+        out: Path = typer.Option(..., help="Output TUM traj_race_cl.csv (s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2); the JSON summary goes beside it."),
+    ) -> None:
+        """Race line and QSS speed profile of a circuit (TUM trajectory CSV + JSON summary)."""
+        from nearlimits.core import ParameterError
+        from nearlimits.core.approximation import paper_approximation
+        from nearlimits.storage import load_approximation, load_track, load_vehicle
+
+        if Path(out).suffix.lower() != ".csv":
+            raise ParameterError("out", f"must be a .csv file (the JSON summary goes beside it), got {str(out)!r}")
+        car = load_vehicle(vehicle)
+        trk = load_track(track)
+        approx = load_approximation(approximation) if approximation is not None else paper_approximation()
+        line, base = compute_raceline(trk, car, approx, method, mu, margin, step)
+        json_path = write_outputs(out, line, base, trk.name, car.name)
+        extra = ""
+        if method == "mintime":
+            extra = (f", OCP lap {line.info['ocp_lap_time_s']:.2f} s in {line.info['solve_time_s']:.1f} s "
+                     f"({line.info['iterations']} iterations)")
+        typer.echo(f"wrote {out} and {json_path}: {method} line on {trk.name}, QSS lap {line.lap_time_s:.2f} s "
+                   f"(centreline {base.lap_time_s:.2f} s){extra}, mu {line.mu:g}")
