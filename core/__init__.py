@@ -21,6 +21,9 @@ JAX_CACHE_DIR = _configure_compilation_cache(_jax)
 """Folder of JAX's persistent compilation cache in this process, or None (see core/_jit_cache.py)."""
 
 from ._errors import NearLimitsError, ParameterError, StateError, TrackError  # noqa: E402
+from ._fastmath import exact_math, set_fast_math  # noqa: E402
+from ._parallel import batched_map, device_count  # noqa: E402
+from .approximation import ConvexApproximation, paper_approximation  # noqa: E402
 from .model import (  # noqa: E402
     CONTROL_NAMES,
     STATE_NAMES,
@@ -41,20 +44,30 @@ from .model import (  # noqa: E402
 from .tire import TireParams, magic_formula_forces, peak_lateral_force_n, peak_longitudinal_force_n  # noqa: E402
 from .vehicle import GRAVITY_MPS2, PRESETS, VehicleParams, berline, preset  # noqa: E402
 
-from .approximation import ConvexApproximation, paper_approximation  # noqa: E402
-from ._parallel import batched_map, device_count  # noqa: E402
-from ._fastmath import exact_math, set_fast_math  # noqa: E402
-
 # Heavier parts (scipy, casadi) load on first use, so `import nearlimits.core` stays quick.
 _LAZY = {
-    "EnvelopeSamples": "envelope", "sample_envelope": "envelope",
-    "convex_hull_3d": "geometry", "boundary_2d": "geometry", "hull_contains": "geometry",
+    "EnvelopeSamples": "envelope",
+    "sample_envelope": "envelope",
+    "convex_hull_3d": "geometry",
+    "boundary_2d": "geometry",
+    "hull_contains": "geometry",
     "sweep": "sweeps",
-    "FitResult": "fitting", "fit_approximation": "fitting", "approximation_quality": "fitting", "ggv_csv": "fitting",
-    "Track": "track", "parse_tum_csv": "track",
-    "make_planner": "planners", "DoubleIntegratorPlanner": "planners", "KinematicBicyclePlanner": "planners",
-    "PLANNER_NAMES": "planners", "Obstacle": "planners", "PlannerState": "planners", "Plan": "planners",
-    "drive": "closed_loop", "DriveResult": "closed_loop", "TrackingGains": "tracking",
+    "FitResult": "fitting",
+    "fit_approximation": "fitting",
+    "approximation_quality": "fitting",
+    "ggv_csv": "fitting",
+    "Track": "track",
+    "parse_tum_csv": "track",
+    "make_planner": "planners",
+    "DoubleIntegratorPlanner": "planners",
+    "KinematicBicyclePlanner": "planners",
+    "PLANNER_NAMES": "planners",
+    "Obstacle": "planners",
+    "PlannerState": "planners",
+    "Plan": "planners",
+    "drive": "closed_loop",
+    "DriveResult": "closed_loop",
+    "TrackingGains": "tracking",
 }
 
 
@@ -70,12 +83,39 @@ def __getattr__(name):
 
 
 __all__ = [
-    "ConvexApproximation", "paper_approximation", "batched_map", "device_count", "exact_math", "set_fast_math",
+    "ConvexApproximation",
+    "paper_approximation",
+    "batched_map",
+    "device_count",
+    "exact_math",
+    "set_fast_math",
     *_LAZY,
-    "NearLimitsError", "ParameterError", "StateError", "TrackError",
-    "CONTROL_NAMES", "STATE_NAMES", "STATE_SIZE", "V_MIN_MPS", "V_STOP_MPS", "WHEEL_NAMES",
-    "check_control", "check_speeds", "derivatives", "initial_state", "rk4_step", "rollout", "step",
-    "substeps_for_speed", "wheel_forces",
-    "TireParams", "magic_formula_forces", "peak_lateral_force_n", "peak_longitudinal_force_n",
-    "GRAVITY_MPS2", "PRESETS", "VehicleParams", "berline", "preset",
+    "NearLimitsError",
+    "ParameterError",
+    "StateError",
+    "TrackError",
+    "CONTROL_NAMES",
+    "STATE_NAMES",
+    "STATE_SIZE",
+    "V_MIN_MPS",
+    "V_STOP_MPS",
+    "WHEEL_NAMES",
+    "check_control",
+    "check_speeds",
+    "derivatives",
+    "initial_state",
+    "rk4_step",
+    "rollout",
+    "step",
+    "substeps_for_speed",
+    "wheel_forces",
+    "TireParams",
+    "magic_formula_forces",
+    "peak_lateral_force_n",
+    "peak_longitudinal_force_n",
+    "GRAVITY_MPS2",
+    "PRESETS",
+    "VehicleParams",
+    "berline",
+    "preset",
 ]

@@ -30,7 +30,11 @@ def check_number(field: str, value, lo: float, hi: float, unit: str = "") -> flo
     """``value`` as a float when it is a finite real number in [lo, hi]; otherwise a ParameterError
     naming the field, the allowed range and its unit. Booleans are refused (True is not 1 m/s)."""
     suffix = f" {unit}" if unit else ""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not math.isfinite(value)
+    ):
         raise ParameterError(field, f"must be a finite number in [{lo:g}, {hi:g}]{suffix}, got {value!r}")
     if not lo <= value <= hi:
         raise ParameterError(field, f"must be in [{lo:g}, {hi:g}]{suffix}, got {value:g}")

@@ -22,7 +22,8 @@ from __future__ import annotations
 import functools
 import math
 import os
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 _ENV_DEVICES = "NEARLIMITS_HOST_DEVICES"
 _XLA_COUNT_FLAG = "--xla_force_host_platform_device_count"
@@ -93,8 +94,9 @@ def batched_map(fn: Callable, inputs: Any, batch_size: int = 16384, *, progress:
         same function object each time (the compiled program is cached on it).
       inputs: an array or pytree of arrays (numpy or JAX), all with the same leading length n.
       batch_size: at most this many rows per chunk (memory is O(batch_size)), up to rounding to a
-        multiple of the device count; chunks are evened out so that little padding is computed. Below about 4096 rows per device the fixed per-step cost of a
-        rollout dominates, so keep chunks large.
+        multiple of the device count; chunks are evened out so that little padding is computed.
+        Below about 4096 rows per device the fixed per-step cost of a rollout dominates, so keep
+        chunks large.
       progress: optional callable(fraction_done) called after each chunk.
 
     Returns:
@@ -147,8 +149,8 @@ def batched_map(fn: Callable, inputs: Any, batch_size: int = 16384, *, progress:
     results.append(_fetch(*pending))
     if progress is not None:
         progress(1.0)
-    out_leaves, out_def = zip(*[jax.tree_util.tree_flatten(r) for r in results])
-    merged = [np.concatenate(parts, axis=0) for parts in zip(*out_leaves)]
+    out_leaves, out_def = zip(*[jax.tree_util.tree_flatten(r) for r in results], strict=True)
+    merged = [np.concatenate(parts, axis=0) for parts in zip(*out_leaves, strict=True)]
     return jax.tree_util.tree_unflatten(out_def[0], merged)
 
 

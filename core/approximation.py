@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -99,7 +100,7 @@ class ConvexApproximation:
         ok &= np.all(a @ np.asarray(self.A).T <= np.asarray(self.b) + tol, axis=1)
         return ok
 
-    def at_friction(self, mu: float) -> "ConvexApproximation":
+    def at_friction(self, mu: float) -> ConvexApproximation:
         """The approximation for road friction ``mu``: every acceleration bound scaled by mu / self.mu.
 
         The one friction rule of nearlimits (viewer, planners, race lines, checks). Scaling rather
@@ -112,9 +113,14 @@ class ConvexApproximation:
         mu = check_number("mu", mu, 0.05, 2.0)
         k = mu / self.mu
         return dataclasses.replace(
-            self, alpha_mps2=self.alpha_mps2 * k, beta_mps2=self.beta_mps2 * k, b=tuple(x * k for x in self.b),
-            ax_min_coeffs=tuple(c * k for c in self.ax_min_coeffs), ax_max_coeffs=tuple(c * k for c in self.ax_max_coeffs),
-            mu=mu, source=self.source if k == 1.0 else f"{self.source}, scaled to mu = {mu:g}",
+            self,
+            alpha_mps2=self.alpha_mps2 * k,
+            beta_mps2=self.beta_mps2 * k,
+            b=tuple(x * k for x in self.b),
+            ax_min_coeffs=tuple(c * k for c in self.ax_min_coeffs),
+            ax_max_coeffs=tuple(c * k for c in self.ax_max_coeffs),
+            mu=mu,
+            source=self.source if k == 1.0 else f"{self.source}, scaled to mu = {mu:g}",
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -132,7 +138,7 @@ class ConvexApproximation:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "ConvexApproximation":
+    def from_dict(cls, data: Mapping[str, Any]) -> ConvexApproximation:
         """Inverse of :meth:`to_dict`; a missing or malformed field is an error naming it."""
         if not isinstance(data, Mapping):
             raise ParameterError("approximation", "must be a JSON object")

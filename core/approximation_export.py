@@ -44,9 +44,12 @@ def constraint_values(approx: ConvexApproximation, v_x, a_x, a_y, a_psi) -> np.n
 
 def _rows(approx: ConvexApproximation, v, ax, ay, ap) -> list:
     """The rows of h as expressions of numpy arrays or CasADi symbols (one formula for both)."""
-    rows = [(ax / approx.alpha_mps2) ** 2 + (ay / approx.beta_mps2) ** 2 - 1.0,
-            approx.ax_min(v) - ax, ax - approx.ax_max(v)]
-    rows += [a0 * ax + a1 * ay + a2 * ap - bi for (a0, a1, a2), bi in zip(approx.A, approx.b)]
+    rows = [
+        (ax / approx.alpha_mps2) ** 2 + (ay / approx.beta_mps2) ** 2 - 1.0,
+        approx.ax_min(v) - ax,
+        ax - approx.ax_max(v),
+    ]
+    rows += [a0 * ax + a1 * ay + a2 * ap - bi for (a0, a1, a2), bi in zip(approx.A, approx.b, strict=True)]
     return rows
 
 
@@ -117,12 +120,20 @@ def constraint_json(approx: ConvexApproximation) -> dict[str, Any]:
         "$schema": SCHEMA_ID,
         "format": "nearlimits-convex-approximation",
         "version": 1,
-        "inputs": [{"name": "v_x", "unit": "m/s"}, {"name": "a_x", "unit": "m/s^2"},
-                   {"name": "a_y", "unit": "m/s^2"}, {"name": "a_psi", "unit": "rad/s^2"}],
+        "inputs": [
+            {"name": "v_x", "unit": "m/s"},
+            {"name": "a_x", "unit": "m/s^2"},
+            {"name": "a_y", "unit": "m/s^2"},
+            {"name": "a_psi", "unit": "rad/s^2"},
+        ],
         "rows": row_names(approx),
         "ellipse": {"alpha_mps2": approx.alpha_mps2, "beta_mps2": approx.beta_mps2},
-        "ax_bounds": {"min_coeffs": list(approx.ax_min_coeffs), "max_coeffs": list(approx.ax_max_coeffs),
-                      "order": "lowest first, a_X(v) = c0 + c1 v + ...", "v_range_mps": list(approx.v_range_mps)},
+        "ax_bounds": {
+            "min_coeffs": list(approx.ax_min_coeffs),
+            "max_coeffs": list(approx.ax_max_coeffs),
+            "order": "lowest first, a_X(v) = c0 + c1 v + ...",
+            "v_range_mps": list(approx.v_range_mps),
+        },
         "polytope": {"columns": ["a_x", "a_y", "a_psi"], "A": [list(r) for r in approx.A], "b": list(approx.b)},
         "mu": approx.mu,
         "source": approx.source,
@@ -133,13 +144,27 @@ def approximation_from_constraint_json(data: dict[str, Any]) -> ConvexApproximat
     """Inverse of :func:`constraint_json` (validated by ``ConvexApproximation``)."""
     try:
         return ConvexApproximation(
-            alpha_mps2=data["ellipse"]["alpha_mps2"], beta_mps2=data["ellipse"]["beta_mps2"],
-            A=data["polytope"]["A"], b=data["polytope"]["b"], ax_min_coeffs=data["ax_bounds"]["min_coeffs"],
-            ax_max_coeffs=data["ax_bounds"]["max_coeffs"], v_range_mps=tuple(data["ax_bounds"]["v_range_mps"]),
-            mu=data["mu"], source=data["source"])
+            alpha_mps2=data["ellipse"]["alpha_mps2"],
+            beta_mps2=data["ellipse"]["beta_mps2"],
+            A=data["polytope"]["A"],
+            b=data["polytope"]["b"],
+            ax_min_coeffs=data["ax_bounds"]["min_coeffs"],
+            ax_max_coeffs=data["ax_bounds"]["max_coeffs"],
+            v_range_mps=tuple(data["ax_bounds"]["v_range_mps"]),
+            mu=data["mu"],
+            source=data["source"],
+        )
     except (KeyError, TypeError) as exc:
         raise ParameterError("approximation", f"not a nearlimits constraint JSON: missing or malformed {exc}") from None
 
 
-__all__ = ["INPUT_NAMES", "SCHEMA_ID", "row_names", "constraint_values", "constraint_function", "c_sources",
-           "constraint_json", "approximation_from_constraint_json"]
+__all__ = [
+    "INPUT_NAMES",
+    "SCHEMA_ID",
+    "row_names",
+    "constraint_values",
+    "constraint_function",
+    "c_sources",
+    "constraint_json",
+    "approximation_from_constraint_json",
+]

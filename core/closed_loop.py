@@ -85,8 +85,25 @@ def _build_planner(planner, track, vehicle, approximation, planner_options, wait
     raise ParameterError("planner", f"must be '2di', 'kinematic' or a Planner, got {planner!r}")
 
 
-def configure(track, planner, *, vehicle, laps, obstacles, approximation, replan_hz, max_time_s, distance_m,
-              start_s_m, start_speed_mps, mu, gains, planner_options, wait_for_planner, replay_hz) -> DriveConfig:
+def configure(
+    track,
+    planner,
+    *,
+    vehicle,
+    laps,
+    obstacles,
+    approximation,
+    replan_hz,
+    max_time_s,
+    distance_m,
+    start_s_m,
+    start_speed_mps,
+    mu,
+    gains,
+    planner_options,
+    wait_for_planner,
+    replay_hz,
+) -> DriveConfig:
     """Validate :func:`drive`'s arguments (a ParameterError names the first bad one) and build the planner.
 
     Every argument means what it means for :func:`drive` (no defaults here: those are drive's).
@@ -117,17 +134,31 @@ def configure(track, planner, *, vehicle, laps, obstacles, approximation, replan
         # inside the loop, one costs a missed deadline when the first obstacle comes near)
         planner_obj.prepare(obstacles)
     return DriveConfig(
-        track=track, vehicle=vehicle, planner=planner_obj,
-        planner_name=getattr(planner_obj, "name", type(planner_obj).__name__), laps=int(laps),
-        distance_m=None if distance_m is None else goal_m, goal_m=goal_m, start_s_m=start_s_m,
-        start_speed_mps=v0, mu=mu, max_time_s=max_time_s, replan_hz=replan_hz, n_steps=n_steps,
-        replay_every=max(1, int(round(1.0 / (replay_hz * DT_S)))), obstacles=obstacles, gains=gains,
-        wait_for_planner=wait_for_planner, k_us=float(understeer_gradient(vehicle)),
-        brake_cap_mps2=round(float(braking_capability(vehicle, mu)), 3))
+        track=track,
+        vehicle=vehicle,
+        planner=planner_obj,
+        planner_name=getattr(planner_obj, "name", type(planner_obj).__name__),
+        laps=int(laps),
+        distance_m=None if distance_m is None else goal_m,
+        goal_m=goal_m,
+        start_s_m=start_s_m,
+        start_speed_mps=v0,
+        mu=mu,
+        max_time_s=max_time_s,
+        replan_hz=replan_hz,
+        n_steps=n_steps,
+        replay_every=max(1, int(round(1.0 / (replay_hz * DT_S)))),
+        obstacles=obstacles,
+        gains=gains,
+        wait_for_planner=wait_for_planner,
+        k_us=float(understeer_gradient(vehicle)),
+        brake_cap_mps2=round(float(braking_capability(vehicle, mu)), 3),
+    )
 
 
-def run(config: DriveConfig, progress: Callable[[float], None] | None = None,
-        cancel: Callable[[], bool] | None = None) -> LoopState:
+def run(
+    config: DriveConfig, progress: Callable[[float], None] | None = None, cancel: Callable[[], bool] | None = None
+) -> LoopState:
     """Step the loop until it ends: ``cancel()`` is checked before each period, ``progress(fraction)``
     called after each simulated one."""
     state = init(config)
@@ -171,10 +202,24 @@ def drive(
     Returns a :class:`DriveResult`; the metrics are defined in :mod:`nearlimits.core.drive_metrics`,
     the replay in :mod:`nearlimits.core.replay`.
     """
-    config = configure(track, planner, vehicle=vehicle, laps=laps, obstacles=obstacles, approximation=approximation,
-                       replan_hz=replan_hz, max_time_s=max_time_s, distance_m=distance_m, start_s_m=start_s_m,
-                       start_speed_mps=start_speed_mps, mu=mu, gains=gains, planner_options=planner_options,
-                       wait_for_planner=wait_for_planner, replay_hz=replay_hz)
+    config = configure(
+        track,
+        planner,
+        vehicle=vehicle,
+        laps=laps,
+        obstacles=obstacles,
+        approximation=approximation,
+        replan_hz=replan_hz,
+        max_time_s=max_time_s,
+        distance_m=distance_m,
+        start_s_m=start_s_m,
+        start_speed_mps=start_speed_mps,
+        mu=mu,
+        gains=gains,
+        planner_options=planner_options,
+        wait_for_planner=wait_for_planner,
+        replay_hz=replay_hz,
+    )
     wall0 = time.perf_counter()
     final = run(config, progress, cancel)
     wall = time.perf_counter() - wall0

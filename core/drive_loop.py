@@ -211,8 +211,12 @@ def initial_plant_state(vehicle: VehicleParams, track, s0_m: float, v0_mps: floa
 def init(config: DriveConfig) -> LoopState:
     """The loop before its first period: the car on the centreline at the start, no plan yet."""
     plant = initial_plant_state(config.vehicle, config.track, config.start_s_m, config.start_speed_mps)
-    return LoopState(plant=plant, integral=jnp.asarray(0.0, jnp.float64),
-                     s_unwrapped_m=config.start_s_m, s_wrapped_m=config.start_s_m)
+    return LoopState(
+        plant=plant,
+        integral=jnp.asarray(0.0, jnp.float64),
+        s_unwrapped_m=config.start_s_m,
+        s_wrapped_m=config.start_s_m,
+    )
 
 
 def step(config: DriveConfig, state: LoopState) -> LoopState:
@@ -254,8 +258,14 @@ def _call_planner(config: DriveConfig, state: LoopState, n_now: float, xi: float
     """(plan or None, wall-clock compute time s, error text or ""): a planner exception is caught
     (a planner bug must not kill the run: it is counted and reported)."""
     plant = state.plant
-    ps = PlannerState(s_m=state.s_unwrapped_m, n_m=n_now, xi_rad=xi, vx_mps=float(plant[IVX]),
-                      vy_mps=float(plant[IVY]), yaw_rate_radps=float(plant[IYAW]))
+    ps = PlannerState(
+        s_m=state.s_unwrapped_m,
+        n_m=n_now,
+        xi_rad=xi,
+        vx_mps=float(plant[IVX]),
+        vy_mps=float(plant[IVY]),
+        yaw_rate_radps=float(plant[IYAW]),
+    )
     t0 = time.perf_counter()
     plan, error = None, ""
     try:
@@ -272,8 +282,11 @@ def _replan(config: DriveConfig, state: LoopState, n_now: float, xi: float) -> L
     ok = plan is not None and bool(plan.success)
     record = ReplanRecord(t_s=state.t_s, compute_s=compute, success=ok, missed=compute > period_s)
     state = dataclasses.replace(
-        state, replans=state.replans + (record,), planner_errors=state.planner_errors + int(bool(error)),
-        first_planner_error=state.first_planner_error or error)
+        state,
+        replans=state.replans + (record,),
+        planner_errors=state.planner_errors + int(bool(error)),
+        first_planner_error=state.first_planner_error or error,
+    )
     if plan is None or not (np.all(np.isfinite(plan.s_m)) and np.all(np.isfinite(plan.n_m))):
         return state
     ref, xn, yn = plan_reference(config.track, plan)
@@ -285,8 +298,14 @@ def _replan(config: DriveConfig, state: LoopState, n_now: float, xi: float) -> L
     k = state.k
     periods = max(1, math.ceil(compute / period_s - 1e-9))
     start_k = k if (periods == 1 or config.wait_for_planner or state.active_ref is None) else k + periods
-    record = PlanRecord(t0_s=state.t_s, active_from_s=start_k * period_s, x_m=xn, y_m=yn,
-                        vx_mps=np.asarray(plan.vx_mps, float), success=ok)
+    record = PlanRecord(
+        t0_s=state.t_s,
+        active_from_s=start_k * period_s,
+        x_m=xn,
+        y_m=yn,
+        vx_mps=np.asarray(plan.vx_mps, float),
+        success=ok,
+    )
     state = dataclasses.replace(state, plans=state.plans + (record,), ref_len=ref_len)
     if start_k == k:
         return dataclasses.replace(state, active_ref=stacked)
@@ -297,9 +316,18 @@ def _simulate_period(config: DriveConfig, state: LoopState) -> LoopState:
     """Run the plant and controller one period on the plan in force and record it."""
     n_steps = config.n_steps
     _, integral, states, controls, logs = run_period(
-        config.vehicle, config.gains, config.k_us, jnp.asarray(state.plant, jnp.float64), state.integral,
-        jnp.asarray(state.active_ref), jnp.asarray(config.mu, jnp.float64), n_steps, DT_S, REF_DT_S,
-        config.brake_cap_mps2)
+        config.vehicle,
+        config.gains,
+        config.k_us,
+        jnp.asarray(state.plant, jnp.float64),
+        state.integral,
+        jnp.asarray(state.active_ref),
+        jnp.asarray(config.mu, jnp.float64),
+        n_steps,
+        DT_S,
+        REF_DT_S,
+        config.brake_cap_mps2,
+    )
     states, controls, logs = np.asarray(states), np.asarray(controls), np.asarray(logs)
     if not (np.all(np.isfinite(states)) and np.all(np.isfinite(logs))):
         return dataclasses.replace(state, end_reason="non_finite_state")
@@ -307,15 +335,25 @@ def _simulate_period(config: DriveConfig, state: LoopState) -> LoopState:
     ay = logs[:, LOG_FIELDS.index("ay_mps2")]
     every = config.replay_every
     prev_states = np.vstack([state.plant[None], states[:-1]])  # state at the start of each step
-    log = PeriodLog(states=prev_states[::every], controls=controls[::every],
-                    t_s=state.t_s + DT_S * np.arange(0, n_steps, every),
-                    check_states=states[CHECK_EVERY_STEPS - 1::CHECK_EVERY_STEPS], ay_mps2=ay[::10].copy())
+    log = PeriodLog(
+        states=prev_states[::every],
+        controls=controls[::every],
+        t_s=state.t_s + DT_S * np.arange(0, n_steps, every),
+        check_states=states[CHECK_EVERY_STEPS - 1 :: CHECK_EVERY_STEPS],
+        ay_mps2=ay[::10].copy(),
+    )
     state = dataclasses.replace(
-        state, plant=states[-1].copy(), integral=integral, k=state.k + 1, t_s=(state.k + 1) * config.period_s,
-        logs=state.logs + (log,), lateral_sq_sum_m2=state.lateral_sq_sum_m2 + float(np.sum(e * e)),
+        state,
+        plant=states[-1].copy(),
+        integral=integral,
+        k=state.k + 1,
+        t_s=(state.k + 1) * config.period_s,
+        logs=state.logs + (log,),
+        lateral_sq_sum_m2=state.lateral_sq_sum_m2 + float(np.sum(e * e)),
         lateral_samples=state.lateral_samples + e.size,
         lateral_max_m=max(state.lateral_max_m, float(np.max(np.abs(e)))),
-        ay_max_mps2=max(state.ay_max_mps2, float(np.max(np.abs(ay)))))
+        ay_max_mps2=max(state.ay_max_mps2, float(np.max(np.abs(ay)))),
+    )
     state = _note_progress(config, state, states)
     if state.finish_t_s is not None:
         return dataclasses.replace(state, end_reason="completed")
@@ -372,11 +410,31 @@ def recording(state: LoopState) -> Recording:
     """Join the period logs of ``state``."""
     logs = state.logs
     if not logs:
-        return Recording(np.zeros((0, STATE_SIZE)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, STATE_SIZE)),
-                         np.zeros(0))
-    return Recording(*(np.concatenate([getattr(p, f) for p in logs])
-                       for f in ("states", "controls", "t_s", "check_states", "ay_mps2")))
+        return Recording(
+            np.zeros((0, STATE_SIZE)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, STATE_SIZE)), np.zeros(0)
+        )
+    return Recording(
+        *(
+            np.concatenate([getattr(p, f) for p in logs])
+            for f in ("states", "controls", "t_s", "check_states", "ay_mps2")
+        )
+    )
 
 
-__all__ = ["CHECK_EVERY_STEPS", "DT_S", "REF_DT_S", "DriveConfig", "LoopState", "PeriodLog", "PlanRecord", "Recording",
-           "ReplanRecord", "init", "initial_plant_state", "plan_reference", "recording", "step", "wrap_angle"]
+__all__ = [
+    "CHECK_EVERY_STEPS",
+    "DT_S",
+    "REF_DT_S",
+    "DriveConfig",
+    "LoopState",
+    "PeriodLog",
+    "PlanRecord",
+    "Recording",
+    "ReplanRecord",
+    "init",
+    "initial_plant_state",
+    "plan_reference",
+    "recording",
+    "step",
+    "wrap_angle",
+]

@@ -90,9 +90,14 @@ def track_violations(vehicle: VehicleParams, track, C: np.ndarray) -> tuple[int,
     starts = np.flatnonzero(bad & ~np.concatenate([[False], bad[:-1]]))
     for i0 in starts:
         i1 = i0 + int(np.argmax(~bad[i0:])) if not bad[i0:].all() else len(bad)
-        events.append({"t_s": float((CHECK_EVERY_STEPS * (i0 + 1)) * DT_S), "s_m": float(s_c[i0]),
-                       "depth_m": float(worst[i0:i1].max()),
-                       "duration_s": float((i1 - i0) * CHECK_EVERY_STEPS * DT_S)})
+        events.append(
+            {
+                "t_s": float((CHECK_EVERY_STEPS * (i0 + 1)) * DT_S),
+                "s_m": float(s_c[i0]),
+                "depth_m": float(worst[i0:i1].max()),
+                "duration_s": float((i1 - i0) * CHECK_EVERY_STEPS * DT_S),
+            }
+        )
     return count_runs(bad), float(max(0.0, worst.max())), events
 
 
@@ -125,8 +130,12 @@ def stats_ms(values_s: Sequence[float]) -> dict:
     if not values_s:
         return {"median": 0.0, "p95": 0.0, "max": 0.0, "mean": 0.0}
     a = 1e3 * np.asarray(values_s, float)
-    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "max": float(a.max()),
-            "mean": float(a.mean())}
+    return {
+        "median": float(np.median(a)),
+        "p95": float(np.percentile(a, 95)),
+        "max": float(a.max()),
+        "mean": float(a.mean()),
+    }
 
 
 def speed_profile(config: DriveConfig, S: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -141,14 +150,22 @@ def speed_profile(config: DriveConfig, S: np.ndarray) -> tuple[np.ndarray, dict]
         s_rel = np.zeros(0)
     kappa_grid = np.abs(np.asarray(track.kappa_1pm, float))
     v1g = np.minimum(np.sqrt(GRAVITY_MPS2 / np.maximum(kappa_grid, 1e-9)), 100.0)
-    return speed, {"s_m": s_rel.tolist(), "v_mps": speed.tolist(),
-                   "track_s_m": np.asarray(track.s_m, float).tolist(), "v_1g_mps": v1g.tolist()}
+    return speed, {
+        "s_m": s_rel.tolist(),
+        "v_mps": speed.tolist(),
+        "track_s_m": np.asarray(track.s_m, float).tolist(),
+        "v_1g_mps": v1g.tolist(),
+    }
 
 
 def compute_time(state: LoopState) -> dict:
     """Per replan: simulated time (s), compute time (ms), success and missed deadline."""
-    return {"t_s": [r.t_s for r in state.replans], "compute_ms": [1e3 * r.compute_s for r in state.replans],
-            "success": [r.success for r in state.replans], "missed": [bool(r.missed) for r in state.replans]}
+    return {
+        "t_s": [r.t_s for r in state.replans],
+        "compute_ms": [1e3 * r.compute_s for r in state.replans],
+        "success": [r.success for r in state.replans],
+        "missed": [bool(r.missed) for r in state.replans],
+    }
 
 
 def _progress_metrics(config: DriveConfig, state: LoopState, wall_s: float) -> dict:
@@ -167,7 +184,7 @@ def _progress_metrics(config: DriveConfig, state: LoopState, wall_s: float) -> d
         "cancelled": state.end_reason == "cancelled",
         "end_reason": state.end_reason,
         "lap_time_s": marks[0] if marks else None,
-        "lap_times_s": [float(b - a) for a, b in zip([0.0] + marks[:-1], marks)],
+        "lap_times_s": [float(b - a) for a, b in zip([0.0] + marks[:-1], marks, strict=True)],
         "sim_time_s": sim_time,
         "wall_time_s": float(wall_s),
         "sim_speed_ratio": float(sim_time / wall_s) if wall_s > 0 else 0.0,
@@ -218,5 +235,15 @@ def drive_metrics(config: DriveConfig, state: LoopState, rec: Recording, wall_s:
     }
 
 
-__all__ = ["MAX_VIOLATION_EVENTS", "collision_count", "compute_time", "count_runs", "drive_metrics",
-           "footprint_corners", "solver_stats", "speed_profile", "stats_ms", "track_violations"]
+__all__ = [
+    "MAX_VIOLATION_EVENTS",
+    "collision_count",
+    "compute_time",
+    "count_runs",
+    "drive_metrics",
+    "footprint_corners",
+    "solver_stats",
+    "speed_profile",
+    "stats_ms",
+    "track_violations",
+]

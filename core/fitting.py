@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Optional, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import linprog
@@ -38,10 +39,17 @@ from scipy.optimize import linprog
 from ._errors import ParameterError
 from .approximation import ConvexApproximation, paper_approximation
 from .envelope import EnvelopeSamples
-from .geometry import boundary_2d, hull_contains, convex_hull_3d
+from .geometry import boundary_2d, convex_hull_3d, hull_contains
 from .vehicle import VehicleParams
 
-PAPER_ROWS = ((2.6, 1.0, 0.0), (2.6, -1.0, 0.0), (0.0, 1.1, 1.0), (0.0, -1.1, -1.0), (0.0, -0.57, 1.0), (0.0, 0.57, -1.0))
+PAPER_ROWS = (
+    (2.6, 1.0, 0.0),
+    (2.6, -1.0, 0.0),
+    (0.0, 1.1, 1.0),
+    (0.0, -1.1, -1.0),
+    (0.0, -0.57, 1.0),
+    (0.0, 0.57, -1.0),
+)
 """The paper's polytope row directions over (a_X, a_Y, a_psi); rows 2k and 2k+1 are a +/- pair."""
 ROW_COVERAGE = 0.995
 """Default fraction of samples each polytope row must keep, at every fitted condition."""
@@ -92,11 +100,18 @@ def fit_ax_bounds(vx_samples: Sequence[EnvelopeSamples]) -> dict[str, Any]:
     hi = np.array([s.accel[:, 0].max() for s in vx_samples])
     cmin = np.polynomial.polynomial.polyfit(v, lo, 2)
     cmax = np.polynomial.polynomial.polyfit(v, hi, 1)
-    return {"v_mps": v.tolist(), "ax_min_sampled": lo.tolist(), "ax_max_sampled": hi.tolist(),
-            "ax_min_coeffs": tuple(float(c) for c in cmin), "ax_max_coeffs": tuple(float(c) for c in cmax)}
+    return {
+        "v_mps": v.tolist(),
+        "ax_min_sampled": lo.tolist(),
+        "ax_max_sampled": hi.tolist(),
+        "ax_min_coeffs": tuple(float(c) for c in cmin),
+        "ax_max_coeffs": tuple(float(c) for c in cmax),
+    }
 
 
-def fit_polytope_b(samples: Sequence[EnvelopeSamples], rows=PAPER_ROWS, row_coverage: float = ROW_COVERAGE) -> tuple[float, ...]:
+def fit_polytope_b(
+    samples: Sequence[EnvelopeSamples], rows=PAPER_ROWS, row_coverage: float = ROW_COVERAGE
+) -> tuple[float, ...]:
     """b for the given rows: the ``row_coverage`` quantile of each row at every condition, the
     largest over conditions, then the larger of each +/- pair."""
     if not 0.5 < row_coverage <= 1.0:
@@ -110,12 +125,12 @@ def fit_polytope_b(samples: Sequence[EnvelopeSamples], rows=PAPER_ROWS, row_cove
     return tuple(float(x) for x in b)
 
 
-def _box_bounds(approx: ConvexApproximation, box_xy: np.ndarray) -> list[Optional[tuple[float, float]]]:
+def _box_bounds(approx: ConvexApproximation, box_xy: np.ndarray) -> list[tuple[float, float] | None]:
     """Range of each of (a_X, a_Y, a_psi) over {A a <= b} with (a_X, a_Y) in the box (small LPs);
     None for an axis the rows leave unbounded."""
     A, b = np.asarray(approx.A), np.asarray(approx.b)
     bounds = [tuple(box_xy[0]), tuple(box_xy[1]), (None, None)]
-    out: list[Optional[tuple[float, float]]] = []
+    out: list[tuple[float, float] | None] = []
     for axis in range(3):
         ends = []
         for sign in (1.0, -1.0):
@@ -127,7 +142,9 @@ def _box_bounds(approx: ConvexApproximation, box_xy: np.ndarray) -> list[Optiona
     return out
 
 
-def cloud_quality(approx: ConvexApproximation, accel, v_mps: float, n_mc: int = 20_000, seed: int = 0) -> dict[str, float]:
+def cloud_quality(
+    approx: ConvexApproximation, accel, v_mps: float, n_mc: int = 20_000, seed: int = 0
+) -> dict[str, float]:
     """Coverage and false feasibility of ``approx`` against one (n, 3) cloud sampled at v_x0 = v_mps."""
     a = np.asarray(accel, dtype=float)
     coverage = float(approx.contains(a, v_mps).mean())
@@ -155,8 +172,12 @@ def cloud_quality(approx: ConvexApproximation, accel, v_mps: float, n_mc: int = 
         false = 0.0
     else:
         false = float(1.0 - hull_contains(vertices, mc[inside]).mean())
-    return {"coverage": coverage, "false_feasible": false, "approx_volume": box_volume * n_inside / n_mc,
-            "hull_volume": _hull_volume(a)}
+    return {
+        "coverage": coverage,
+        "false_feasible": false,
+        "approx_volume": box_volume * n_inside / n_mc,
+        "hull_volume": _hull_volume(a),
+    }
 
 
 def _hull_volume(a: np.ndarray) -> float:
@@ -165,8 +186,9 @@ def _hull_volume(a: np.ndarray) -> float:
     return float(ConvexHull(a).volume)
 
 
-def approximation_quality(approx: ConvexApproximation, samples: Sequence[EnvelopeSamples], n_mc: int = 20_000,
-                          seed: int = 0) -> list[dict[str, Any]]:
+def approximation_quality(
+    approx: ConvexApproximation, samples: Sequence[EnvelopeSamples], n_mc: int = 20_000, seed: int = 0
+) -> list[dict[str, Any]]:
     """Per condition: {vx_mps, vy_mps, mu, n, coverage, false_feasible, approx_volume, hull_volume}.
 
     Volumes are in (m/s^2)^2 rad/s^2. ``approx`` is evaluated at v = v_x0 of each condition.
@@ -196,24 +218,36 @@ class FitResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: the paper's field names (alpha, beta, A, b, ax_min, ax_max) at top level,
         plus ``quality``, ``paper_quality``, ``ax_bounds`` and ``fit`` (settings and criteria)."""
-        return {**self.approximation.to_dict(), "quality": list(self.quality), "paper_quality": list(self.paper_quality),
-                "ax_bounds": self.ax_bounds, "fit": self.settings}
+        return {
+            **self.approximation.to_dict(),
+            "quality": list(self.quality),
+            "paper_quality": list(self.paper_quality),
+            "ax_bounds": self.ax_bounds,
+            "fit": self.settings,
+        }
 
 
 CRITERIA = {
     "ellipse": "least squares of (1/alpha^2, 1/beta^2) on the convex hull boundary of the complete set at 20 m/s, "
-               "360 rays from the origin at equal angles",
-    "ax_bounds": "least-squares polynomials (degree 2 for a_X^min, 1 for a_X^max) through the sampled extremes per v_x0",
-    "polytope": "paper's row directions; b = smallest value keeping row_coverage of the samples at every fitted condition, "
-                "shared by each +/- pair",
+    "360 rays from the origin at equal angles",
+    "ax_bounds": "least-squares polynomials (degree 2 for a_X^min, 1 for a_X^max) through the sampled extremes "
+    "per v_x0",
+    "polytope": "paper's row directions; b = smallest value keeping row_coverage of the samples at every fitted "
+    "condition, "
+    "shared by each +/- pair",
     "coverage": "fraction of sampled accelerations satisfying every constraint",
     "false_feasible": "Monte-Carlo fraction of the approximation's volume outside the convex hull of the samples",
 }
 
 
-def fit_from_samples(vx_samples: Sequence[EnvelopeSamples], vy_samples: Sequence[EnvelopeSamples],
-                     row_coverage: float = ROW_COVERAGE, n_mc: int = 20_000, seed: int = 0,
-                     source: Optional[str] = None) -> FitResult:
+def fit_from_samples(
+    vx_samples: Sequence[EnvelopeSamples],
+    vy_samples: Sequence[EnvelopeSamples],
+    row_coverage: float = ROW_COVERAGE,
+    n_mc: int = 20_000,
+    seed: int = 0,
+    source: str | None = None,
+) -> FitResult:
     """Fit the approximation from a v_x0 sweep (v_y0 = 0) and a v_y0 sweep at 20 m/s."""
     if not vx_samples or not vy_samples:
         raise ParameterError("samples", "need a v_x0 sweep and a v_y0 sweep")
@@ -229,8 +263,14 @@ def fit_from_samples(vx_samples: Sequence[EnvelopeSamples], vy_samples: Sequence
     speeds = [s.vx_mps for s in vx_samples]
     name = vx_samples[0].vehicle_name
     approx = ConvexApproximation(
-        alpha_mps2=alpha, beta_mps2=beta, A=PAPER_ROWS, b=b, ax_min_coeffs=bounds["ax_min_coeffs"],
-        ax_max_coeffs=bounds["ax_max_coeffs"], v_range_mps=(min(speeds), max(speeds)), mu=float(mu),
+        alpha_mps2=alpha,
+        beta_mps2=beta,
+        A=PAPER_ROWS,
+        b=b,
+        ax_min_coeffs=bounds["ax_min_coeffs"],
+        ax_max_coeffs=bounds["ax_max_coeffs"],
+        v_range_mps=(min(speeds), max(speeds)),
+        mu=float(mu),
         source=source or f"fit: {name}, {vx_samples[0].n} samples per condition, seed {vx_samples[0].seed}",
     )
 
@@ -241,19 +281,37 @@ def fit_from_samples(vx_samples: Sequence[EnvelopeSamples], vy_samples: Sequence
         return tuple(rows)
 
     settings = {
-        "vehicle": name, "n_samples": vx_samples[0].n, "seed": vx_samples[0].seed, "mu": mu,
-        "horizon_s": vx_samples[0].horizon_s, "dt_s": vx_samples[0].dt_s, "dtype": vx_samples[0].dtype,
-        "vx_sweep_mps": speeds, "vy_sweep_mps": [s.vy_mps for s in vy_samples], "vx_complete_mps": vx_complete,
-        "row_coverage": row_coverage, "n_monte_carlo": n_mc, "criteria": CRITERIA,
+        "vehicle": name,
+        "n_samples": vx_samples[0].n,
+        "seed": vx_samples[0].seed,
+        "mu": mu,
+        "horizon_s": vx_samples[0].horizon_s,
+        "dt_s": vx_samples[0].dt_s,
+        "dtype": vx_samples[0].dtype,
+        "vx_sweep_mps": speeds,
+        "vy_sweep_mps": [s.vy_mps for s in vy_samples],
+        "vx_complete_mps": vx_complete,
+        "row_coverage": row_coverage,
+        "n_monte_carlo": n_mc,
+        "criteria": CRITERIA,
     }
     return FitResult(approx, quality(approx), quality(paper_approximation()), bounds, settings)
 
 
-def fit_approximation(vehicle: VehicleParams, n_samples: int = 100_000, seed: int = 0, mu: float = 1.0,
-                      vx_sweep_mps: Sequence[float] | None = None, vy_sweep_mps: Sequence[float] | None = None,
-                      vx_complete_mps: float = ELLIPSE_VX_MPS, row_coverage: float = ROW_COVERAGE,
-                      dtype: str = "float32", workers: int = 2, dask_address=None,
-                      progress: Optional[Callable[[float], None]] = None) -> FitResult:
+def fit_approximation(
+    vehicle: VehicleParams,
+    n_samples: int = 100_000,
+    seed: int = 0,
+    mu: float = 1.0,
+    vx_sweep_mps: Sequence[float] | None = None,
+    vy_sweep_mps: Sequence[float] | None = None,
+    vx_complete_mps: float = ELLIPSE_VX_MPS,
+    row_coverage: float = ROW_COVERAGE,
+    dtype: str = "float32",
+    workers: int = 2,
+    dask_address=None,
+    progress: Callable[[float], None] | None = None,
+) -> FitResult:
     """Sample the sweeps the fit needs (v_x0 sweep at v_y0 = 0; v_y0 sweep at ``vx_complete_mps``)
     for any vehicle and fit the paper's constraint family by the criteria of this module."""
     from .sweeps import COMPLETE_VY_MPS, FIT_VX_MPS, sweep, vx_conditions, vy_conditions
@@ -265,10 +323,16 @@ def fit_approximation(vehicle: VehicleParams, n_samples: int = 100_000, seed: in
     else:
         vy_list = list(vy_sweep_mps)
     conditions = vx_conditions(vx_list, 0.0, mu) + vy_conditions(vy_list, vx_complete_mps, mu)
-    results = sweep(vehicle, conditions, n_samples, seed, dtype=dtype, workers=workers, dask_address=dask_address,
-                    progress=progress)
-    return fit_from_samples(results[: len(vx_list)], results[len(vx_list):], row_coverage, seed=seed,
-                            source=f"fit: {vehicle.name}, {n_samples} samples per condition, seed {seed}")
+    results = sweep(
+        vehicle, conditions, n_samples, seed, dtype=dtype, workers=workers, dask_address=dask_address, progress=progress
+    )
+    return fit_from_samples(
+        results[: len(vx_list)],
+        results[len(vx_list) :],
+        row_coverage,
+        seed=seed,
+        source=f"fit: {vehicle.name}, {n_samples} samples per condition, seed {seed}",
+    )
 
 
 def ggv_csv(approx: ConvexApproximation, speeds_mps: Sequence[float] | None = None) -> str:
@@ -311,7 +375,17 @@ def _speeds(approx, speeds_mps):
 
 
 __all__ = [
-    "fit_approximation", "fit_from_samples", "approximation_quality", "cloud_quality", "fit_ellipse",
-    "fit_ax_bounds", "fit_polytope_b", "ggv_csv", "ax_max_machines_csv", "FitResult", "PAPER_ROWS",
-    "ROW_COVERAGE", "CRITERIA",
+    "fit_approximation",
+    "fit_from_samples",
+    "approximation_quality",
+    "cloud_quality",
+    "fit_ellipse",
+    "fit_ax_bounds",
+    "fit_polytope_b",
+    "ggv_csv",
+    "ax_max_machines_csv",
+    "FitResult",
+    "PAPER_ROWS",
+    "ROW_COVERAGE",
+    "CRITERIA",
 ]

@@ -32,7 +32,9 @@ def convex_hull_3d(accel) -> tuple[np.ndarray, np.ndarray]:
     try:
         hull = ConvexHull(p)
     except QhullError as exc:
-        raise ParameterError("accel", f"the points span no volume (flat or repeated): {str(exc).splitlines()[0]}") from None
+        raise ParameterError(
+            "accel", f"the points span no volume (flat or repeated): {str(exc).splitlines()[0]}"
+        ) from None
     index = np.full(p.shape[0], -1, dtype=np.int64)
     index[hull.vertices] = np.arange(hull.vertices.size)
     faces = index[hull.simplices]
@@ -64,11 +66,12 @@ def boundary_2d(points, kind: str = "convex", n_bins: int | None = None) -> np.n
     concavity at maximum braking. How it is computed: the points are normalised by the half-range
     of each axis (so both axes weigh alike even in mixed units), the centre is the middle of the
     bounding box, the plane around it is cut into ``n_bins`` equal angular sectors (default
-    clip(sqrt(n) / 3, 24, 180): narrow sectors turn sparse stretches of boundary into spikes), and in each sector the sample farthest from the centre is a
-    vertex; the vertices are joined in angle order. Empty sectors are skipped. It is exact for a
-    cloud that is star-shaped about the centre (every boundary point visible from it), which holds
-    for acceleration envelopes (they contain a neighbourhood of the coasting point); a pocket that
-    is not visible from the centre is bridged over, as a convex hull would.
+    clip(sqrt(n) / 3, 24, 180): narrow sectors turn sparse stretches of boundary into spikes), and
+    in each sector the sample farthest from the centre is a vertex; the vertices are joined in angle
+    order. Empty sectors are skipped. It is exact for a cloud that is star-shaped about the centre
+    (every boundary point visible from it), which holds for acceleration envelopes (they contain a
+    neighbourhood of the coasting point); a pocket that is not visible from the centre is bridged
+    over, as a convex hull would.
     """
     p = _points(points, 2, "points")
     if kind == "convex":

@@ -47,8 +47,20 @@ from .tire import magic_formula_forces
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
 STATE_NAMES = (
-    "X", "Y", "psi", "vx", "vy", "yaw_rate", "roll", "roll_rate", "pitch", "pitch_rate",
-    "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+    "X",
+    "Y",
+    "psi",
+    "vx",
+    "vy",
+    "yaw_rate",
+    "roll",
+    "roll_rate",
+    "pitch",
+    "pitch_rate",
+    "omega_fl",
+    "omega_fr",
+    "omega_rl",
+    "omega_rr",
 )
 """Names of the 14 state components, in order."""
 STATE_SIZE = len(STATE_NAMES)
@@ -111,7 +123,9 @@ def _wheel_forces_t(vehicle: VehicleParams, s, u, mu):
     zeta = y_w * m.sin(roll) - x_w * m.sin(pitch)
     zeta_d = y_w * m.cos(roll) * roll_d - x_w * m.cos(pitch) * pitch_d
     fz_static = _per_wheel(vehicle.static_wheel_loads_n, dtype, nb)
-    fz = jnp.maximum(fz_static - vehicle.suspension_stiffness_npm * zeta - vehicle.suspension_damping_nspm * zeta_d, 0.0)
+    fz = jnp.maximum(
+        fz_static - vehicle.suspension_stiffness_npm * zeta - vehicle.suspension_damping_nspm * zeta_d, 0.0
+    )
 
     # Contact-point velocity in the body frame: V + psi_dot x r_i.
     vcx = vx - r * y_w
@@ -191,7 +205,9 @@ def _derivatives_t(vehicle: VehicleParams, s, u, mu):
     brake = jnp.maximum(-torque, 0.0)
     friction_sign = jnp.clip(omega / _OMEGA_BRAKE_RAD_S, -1.0, 1.0)
     rolling = vehicle.tire.qsy1 * fz * vehicle.wheel_radius_m
-    domega = (drive - (brake + rolling) * friction_sign - vehicle.wheel_radius_m * w["fxw"]) / vehicle.wheel_inertia_kgm2
+    domega = (
+        drive - (brake + rolling) * friction_sign - vehicle.wheel_radius_m * w["fxw"]
+    ) / vehicle.wheel_inertia_kgm2
 
     cpsi, spsi = m.cos(psi), m.sin(psi)
     dX = vx * cpsi - vy * spsi
@@ -243,7 +259,9 @@ def _wheel_stiffness_per_speed(vehicle: VehicleParams) -> float:
 def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -> int:
     """RK4 sub-steps per step of dt (s) that keep the wheel-spin mode stable at speed v (m/s)."""
     v = max(abs(v_mps), V_STOP_MPS)
-    brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (_OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2)
+    brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (
+        _OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2
+    )
     # The brake regularisation is stiff only for a locked wheel, where the tire's slope is nearly
     # flat; the two stiffnesses do not add.
     lam = max(_wheel_stiffness_per_speed(vehicle) / v, brake)
@@ -254,7 +272,9 @@ def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
     """Field-major kernel of :func:`step`: s (14, *batch)."""
     if substeps is None:
         lam = _wheel_stiffness_per_speed(vehicle) / jnp.maximum(jnp.abs(s[IVX]), V_STOP_MPS)
-        brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (_OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2)
+        brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (
+            _OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2
+        )
         n = jnp.clip(jnp.ceil(jnp.maximum(lam, brake) * dt / _RK4_STABLE), 1, 64).astype(jnp.int32)
         h = dt / n.astype(s.dtype)
         # Each state of a batch takes its own n sub-steps: the loop runs to the largest n and
@@ -341,8 +361,13 @@ def initial_state(vehicle: VehicleParams, vx_mps: float, vy_mps: float = 0.0, dt
 
 def check_speeds(vx_mps: float, vy_mps: float = 0.0) -> None:
     """Reject initial speeds the model cannot handle, naming the bound."""
-    if not (isinstance(vx_mps, (int, float, np.floating)) and math.isfinite(vx_mps)) or not V_MIN_MPS <= vx_mps <= 100.0:
-        raise StateError(f"vx: must be in [{V_MIN_MPS}, 100] m/s (standstill and reversing are outside the model), got {vx_mps}")
+    if (
+        not (isinstance(vx_mps, (int, float, np.floating)) and math.isfinite(vx_mps))
+        or not V_MIN_MPS <= vx_mps <= 100.0
+    ):
+        raise StateError(
+            f"vx: must be in [{V_MIN_MPS}, 100] m/s (standstill and reversing are outside the model), got {vx_mps}"
+        )
     if not (isinstance(vy_mps, (int, float, np.floating)) and math.isfinite(vy_mps)) or abs(vy_mps) > vx_mps:
         raise StateError(f"vy: must be in [-vx, vx] = [{-vx_mps:g}, {vx_mps:g}] m/s, got {vy_mps}")
 
@@ -351,10 +376,12 @@ def check_control(vehicle: VehicleParams, torque_front_nm: float, torque_rear_nm
     """Reject a control outside the vehicle's box U, naming the bound (degrees shown for steering)."""
     lo, hi = vehicle.control_lower, vehicle.control_upper
     names = ("tf", "tr", "steer")
-    for name, value, a, b in zip(names, (torque_front_nm, torque_rear_nm, steer_rad), lo, hi):
+    for name, value, a, b in zip(names, (torque_front_nm, torque_rear_nm, steer_rad), lo, hi, strict=True):
         if not math.isfinite(value) or not a - 1e-9 <= value <= b + 1e-9:
             if name == "steer":
-                raise StateError(f"steer: must be in [{math.degrees(a):g}, {math.degrees(b):g}] deg, got {math.degrees(value):g}")
+                raise StateError(
+                    f"steer: must be in [{math.degrees(a):g}, {math.degrees(b):g}] deg, got {math.degrees(value):g}"
+                )
             raise StateError(f"{name}: must be in [{a:g}, {b:g}] N m, got {value:g}")
 
 
@@ -382,7 +409,20 @@ def rollout(vehicle: VehicleParams, state0, control, mu, n_steps: int, dt: float
 
 
 __all__ = [
-    "STATE_NAMES", "STATE_SIZE", "WHEEL_NAMES", "CONTROL_NAMES", "V_MIN_MPS", "V_STOP_MPS",
-    "wheel_forces", "derivatives", "rk4_step", "step", "substeps_for_speed", "initial_state",
-    "check_speeds", "check_control", "rollout", "GRAVITY_MPS2",
+    "STATE_NAMES",
+    "STATE_SIZE",
+    "WHEEL_NAMES",
+    "CONTROL_NAMES",
+    "V_MIN_MPS",
+    "V_STOP_MPS",
+    "wheel_forces",
+    "derivatives",
+    "rk4_step",
+    "step",
+    "substeps_for_speed",
+    "initial_state",
+    "check_speeds",
+    "check_control",
+    "rollout",
+    "GRAVITY_MPS2",
 ]

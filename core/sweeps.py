@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import concurrent.futures as _cf
 import multiprocessing as _mp
-from typing import Callable, Iterable, Optional, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -70,7 +70,7 @@ def sweep(
     dtype: str = "float32",
     workers: int = 2,
     dask_address=None,
-    progress: Optional[Callable[[float], None]] = None,
+    progress: Callable[[float], None] | None = None,
 ) -> list[EnvelopeSamples]:
     """Sample every condition; results in the order of ``conditions``.
 
@@ -89,7 +89,7 @@ def sweep(
         raise ParameterError("workers", f"must be an integer in [1, 256], got {workers!r}")
     args = (n_samples, seed, horizon_s, dt_s, dtype)
     total = len(conditions)
-    results: list[Optional[EnvelopeSamples]] = [None] * total
+    results: list[EnvelopeSamples | None] = [None] * total
 
     def done(k: int) -> None:
         if progress is not None:
@@ -124,7 +124,7 @@ def _sweep_dask(vehicle, conditions, args, address, done) -> list[EnvelopeSample
     try:
         futures = [client.submit(_sample_one, vehicle, c, *args, pure=False) for c in conditions]
         index = {f.key: i for i, f in enumerate(futures)}
-        results: list[Optional[EnvelopeSamples]] = [None] * len(conditions)
+        results: list[EnvelopeSamples | None] = [None] * len(conditions)
         for k, fut in enumerate(as_completed(futures), start=1):
             results[index[fut.key]] = fut.result()
             done(k)
@@ -142,6 +142,15 @@ def union(samples: Sequence[EnvelopeSamples]) -> np.ndarray:
 
 
 __all__ = [
-    "sweep", "union", "vx_conditions", "vy_conditions", "mu_conditions", "Condition",
-    "FIG2_VX_MPS", "FIT_VX_MPS", "FIG3_VY_MPS", "COMPLETE_VY_MPS", "FIG4_MU",
+    "sweep",
+    "union",
+    "vx_conditions",
+    "vy_conditions",
+    "mu_conditions",
+    "Condition",
+    "FIG2_VX_MPS",
+    "FIT_VX_MPS",
+    "FIG3_VY_MPS",
+    "COMPLETE_VY_MPS",
+    "FIG4_MU",
 ]

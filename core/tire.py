@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import jax.numpy as jnp
 
@@ -149,35 +150,59 @@ class TireParams:
                 raise ParameterError(f"tire.{name}", f"shape factor must be in (0, 2), got {getattr(self, name)}")
         for dfz in (-1.0, 1.0):
             if self.pDx1 + self.pDx2 * dfz <= 0.0:
-                raise ParameterError("tire.pDx2", f"peak longitudinal friction pDx1 + pDx2 dfz must stay positive "
-                                     f"for loads 0 to 2 FNOMIN, got {self.pDx1 + self.pDx2 * dfz:g} at dfz = {dfz:g}")
+                raise ParameterError(
+                    "tire.pDx2",
+                    f"peak longitudinal friction pDx1 + pDx2 dfz must stay positive "
+                    f"for loads 0 to 2 FNOMIN, got {self.pDx1 + self.pDx2 * dfz:g} at dfz = {dfz:g}",
+                )
             if (self.pDy1 + self.pDy2 * dfz) * self.pDy1 <= 0.0:
-                raise ParameterError("tire.pDy2", f"peak lateral friction pDy1 + pDy2 dfz must keep the sign of pDy1 "
-                                     f"for loads 0 to 2 FNOMIN, got {self.pDy1 + self.pDy2 * dfz:g} at dfz = {dfz:g}")
+                raise ParameterError(
+                    "tire.pDy2",
+                    f"peak lateral friction pDy1 + pDy2 dfz must keep the sign of pDy1 "
+                    f"for loads 0 to 2 FNOMIN, got {self.pDy1 + self.pDy2 * dfz:g} at dfz = {dfz:g}",
+                )
             if self.pKx1 + self.pKx2 * dfz <= 0.0:
-                raise ParameterError("tire.pKx2", "longitudinal slip stiffness pKx1 + pKx2 dfz must stay positive "
-                                     f"for loads 0 to 2 FNOMIN, got {self.pKx1 + self.pKx2 * dfz:g} at dfz = {dfz:g}")
+                raise ParameterError(
+                    "tire.pKx2",
+                    "longitudinal slip stiffness pKx1 + pKx2 dfz must stay positive "
+                    f"for loads 0 to 2 FNOMIN, got {self.pKx1 + self.pKx2 * dfz:g} at dfz = {dfz:g}",
+                )
         if self.pKx1 <= 0.0:
             raise ParameterError("tire.pKx1", f"longitudinal slip stiffness must be positive, got {self.pKx1}")
         if self.pKy2 <= 0.0:
-            raise ParameterError("tire.pKy2", f"must be positive (pKy2 FNOMIN is the load of the largest cornering "
-                                 f"stiffness), got {self.pKy2}")
+            raise ParameterError(
+                "tire.pKy2",
+                f"must be positive (pKy2 FNOMIN is the load of the largest cornering stiffness), got {self.pKy2}",
+            )
         if not 0.0 < self.pKy4 * math.atan(2.0 / self.pKy2) < math.pi:
-            raise ParameterError("tire.pKy4", f"cornering stiffness changes sign below 2 FNOMIN: pKy4 atan(2 / pKy2) "
-                                 f"must be in (0, pi), got pKy4 = {self.pKy4}")
+            raise ParameterError(
+                "tire.pKy4",
+                f"cornering stiffness changes sign below 2 FNOMIN: pKy4 atan(2 / pKy2) "
+                f"must be in (0, pi), got pKy4 = {self.pKy4}",
+            )
         if self.pKy1 * math.sin(self.pKy4 * math.atan(1.0 / self.pKy2)) >= 0.0:
-            raise ParameterError("tire.pKy1", "cornering stiffness must be negative in the ISO convention (the lateral "
-                                 f"force opposes the slide): pKy1 < 0, got {self.pKy1}")
+            raise ParameterError(
+                "tire.pKy1",
+                "cornering stiffness must be negative in the ISO convention (the lateral "
+                f"force opposes the slide): pKy1 < 0, got {self.pKy1}",
+            )
         check_number("tire.qsy1", self.qsy1, 0.0, 0.2)
         for name in ("lFzo", "lCx", "lMux", "lKx", "lCy", "lMuy", "lKy", "lXal", "lYka"):
             if not 0.0 < getattr(self, name) <= 10.0:
                 raise ParameterError(f"tire.{name}", f"scaling factor must be in (0, 10], got {getattr(self, name)}")
 
     # ---- (de)serialisation in the layout of shared/reference/pacejka-2006-205-60R15.json ----
-    _GROUPS = ("longitudinal_pure", "longitudinal_combined", "lateral_pure", "lateral_combined", "rolling_resistance", "scaling")
+    _GROUPS = (
+        "longitudinal_pure",
+        "longitudinal_combined",
+        "lateral_pure",
+        "lateral_combined",
+        "rolling_resistance",
+        "scaling",
+    )
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "TireParams":
+    def from_dict(cls, data: Mapping[str, Any]) -> TireParams:
         """Build from a flat mapping or the grouped layout of the reference JSON (unknown keys are errors)."""
         if not isinstance(data, Mapping):
             raise ParameterError("tire", f"must be an object, got {type(data).__name__}")

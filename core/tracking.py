@@ -166,8 +166,7 @@ def reference_point(gains: TrackingGains, ref, x, y, ref_dt_s: float):
     """The reference read at the car's projection: (x, y, heading, kappa, v, a_x, dist) in REF_FIELDS
     order, and the curvature ``gains.preview_s`` ahead (1/m) that the steering feedforward uses."""
     k, lam = _project(ref, x, y)
-    at = lambda row: ref[row, k] + lam * (ref[row, k + 1] - ref[row, k])
-    here = tuple(at(j) for j in range(7))
+    here = tuple(ref[row, k] + lam * (ref[row, k + 1] - ref[row, k]) for row in range(7))
     m_ref = ref.shape[1]
     pos = jnp.clip(k + lam + gains.preview_s / ref_dt_s, 0.0, m_ref - 1.0)
     kp = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m_ref - 2)
@@ -201,8 +200,19 @@ def tracking_errors(vehicle: VehicleParams, gains: TrackingGains, state, xr, yr,
     return e, e_chi
 
 
-def steering(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state, kappa, kappa_ff, e, e_chi, integral,
-             mu_dt, slip_tables):
+def steering(
+    vehicle: VehicleParams,
+    gains: TrackingGains,
+    k_us: float,
+    state,
+    kappa,
+    kappa_ff,
+    e,
+    e_chi,
+    integral,
+    mu_dt,
+    slip_tables,
+):
     """Steer angle (rad) and new integral: feedforward + pole placement on e'' = v^2/(L + K_us v^2) delta.
 
     The feedforward is the steady-state steer L kappa + alpha_f - alpha_r at a_y = v^2 kappa (tire
@@ -265,7 +275,7 @@ def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd):
     drag = 0.5 * vehicle.air_density_kgpm3 * vehicle.drag_area_m2 * vx * jnp.abs(vx)
     rolling = vehicle.tire.qsy1 * m * g
     f_total = m * a_cmd + drag + rolling  # body-frame force the tires must give, N
-    fyf = m * ay_est * vehicle.lr_m / L   # front axle lateral force the turn needs, N
+    fyf = m * ay_est * vehicle.lr_m / L  # front axle lateral force the turn needs, N
     fyr = m * ay_est * vehicle.lf_m / L
     fzf = m * (g * vehicle.lr_m - h * a_cmd) / L
     fzr = m * (g * vehicle.lf_m + h * a_cmd) / L
@@ -313,12 +323,14 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
     omega = state[IOMEGA]
     cs, sn = jnp.cos(delta), jnp.sin(delta)
     lw = vehicle.half_track_m
-    vxw = jnp.stack([
-        (vx + r * lw) * cs + (vy + r * vehicle.lf_m) * sn,
-        (vx - r * lw) * cs + (vy + r * vehicle.lf_m) * sn,
-        vx + r * lw,
-        vx - r * lw,
-    ])
+    vxw = jnp.stack(
+        [
+            (vx + r * lw) * cs + (vy + r * vehicle.lf_m) * sn,
+            (vx - r * lw) * cs + (vy + r * vehicle.lf_m) * sn,
+            vx + r * lw,
+            vx - r * lw,
+        ]
+    )
     slip = jnp.abs(rw * omega - vxw) / jnp.maximum(jnp.abs(vxw), 1.0)
     span = gains.slip_hard - gains.slip_soft
     scale_f = jnp.clip((gains.slip_hard - jnp.maximum(slip[0], slip[1])) / span, 0.0, 1.0)
@@ -331,8 +343,19 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
     return jnp.clip(t_f, lo[0], hi[0]), jnp.clip(t_r, lo[1], hi[1])
 
 
-def control_law(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state, ref, integral, mu_dt,
-                ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0, k_beta: float = 0.0, slip_tables=None):
+def control_law(
+    vehicle: VehicleParams,
+    gains: TrackingGains,
+    k_us: float,
+    state,
+    ref,
+    integral,
+    mu_dt,
+    ref_dt_s: float = 0.01,
+    brake_cap_mps2: float = 7.0,
+    k_beta: float = 0.0,
+    slip_tables=None,
+):
     """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
 
     ``mu_dt`` = controller period dt (s) for the integral; ``ref_dt_s`` the time spacing of the
@@ -354,10 +377,22 @@ LOG_FIELDS = ("lateral_error_m", "course_error_rad", "ax_mps2", "ay_mps2")
 """Per-step diagnostics the period integrator returns beside states and controls."""
 
 
-@functools.partial(jax.jit,
-                   static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s", "brake_cap_mps2"))
-def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0, integral0, ref, mu,
-               n_steps: int, dt_s: float = 1e-3, ref_dt_s: float = 0.01, brake_cap_mps2: float = 7.0):
+@functools.partial(
+    jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s", "brake_cap_mps2")
+)
+def run_period(
+    vehicle: VehicleParams,
+    gains: TrackingGains,
+    k_us: float,
+    state0,
+    integral0,
+    ref,
+    mu,
+    n_steps: int,
+    dt_s: float = 1e-3,
+    ref_dt_s: float = 0.01,
+    brake_cap_mps2: float = 7.0,
+):
     """Integrate the plant n_steps of dt_s (s) with the controller in the loop (both at dt_s).
 
     Returns (final state, final integral, states (n_steps, 14) after each step, controls
@@ -372,8 +407,9 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
 
     def body(carry, _):
         s, integ = carry
-        u, integ, diag = control_law(vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta,
-                                      slip_tables)
+        u, integ, diag = control_law(
+            vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta, slip_tables
+        )
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]
         ay = d[IVY] + s[IYAW] * s[IVX]
@@ -384,7 +420,24 @@ def run_period(vehicle: VehicleParams, gains: TrackingGains, k_us: float, state0
     return s_end, integ_end, states, controls, logs
 
 
-__all__ = ["LOG_FIELDS", "REF_FIELDS", "SLIP_TABLE_POINTS", "Reference", "TrackingGains", "acceleration_command",
-           "axle_cornering_stiffness", "axle_forces", "axle_slip_tables", "braking_capability", "control_law",
-           "reference_from_samples", "reference_point", "run_period", "side_slip_gradient", "steering",
-           "tracking_errors", "understeer_gradient", "wheel_torques"]
+__all__ = [
+    "LOG_FIELDS",
+    "REF_FIELDS",
+    "SLIP_TABLE_POINTS",
+    "Reference",
+    "TrackingGains",
+    "acceleration_command",
+    "axle_cornering_stiffness",
+    "axle_forces",
+    "axle_slip_tables",
+    "braking_capability",
+    "control_law",
+    "reference_from_samples",
+    "reference_point",
+    "run_period",
+    "side_slip_gradient",
+    "steering",
+    "tracking_errors",
+    "understeer_gradient",
+    "wheel_torques",
+]

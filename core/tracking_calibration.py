@@ -82,16 +82,23 @@ def axle_slip_tables(vehicle: VehicleParams) -> tuple[tuple[float, ...], tuple[f
     m, L = vehicle.mass_kg, vehicle.wheelbase_m
     ay_axle = []
     for fz, lever in ((fzf, vehicle.lr_m), (fzr, vehicle.lf_m)):
-        _, fy = magic_formula_forces(jnp.zeros_like(alpha), jnp.asarray(alpha), jnp.full_like(alpha, fz), 1.0,
-                                     vehicle.tire)
+        _, fy = magic_formula_forces(
+            jnp.zeros_like(alpha), jnp.asarray(alpha), jnp.full_like(alpha, fz), 1.0, vehicle.tire
+        )
         ay = 2.0 * np.abs(np.asarray(fy)) * L / (m * lever)  # a_y this axle supports at each slip
         peak = int(np.argmax(ay))
-        ay_axle.append((np.maximum.accumulate(ay[:peak + 1]), alpha[:peak + 1]))
+        ay_axle.append((np.maximum.accumulate(ay[: peak + 1]), alpha[: peak + 1]))
     ay_top = 0.99 * min(a[0][-1] for a in ay_axle)
     grid = np.linspace(0.0, ay_top, SLIP_TABLE_POINTS)
     tables = [np.interp(grid, a, al) for a, al in ay_axle]
     return tuple(map(float, grid)), tuple(map(float, tables[0])), tuple(map(float, tables[1]))
 
 
-__all__ = ["SLIP_TABLE_POINTS", "axle_cornering_stiffness", "axle_slip_tables", "braking_capability",
-           "side_slip_gradient", "understeer_gradient"]
+__all__ = [
+    "SLIP_TABLE_POINTS",
+    "axle_cornering_stiffness",
+    "axle_slip_tables",
+    "braking_capability",
+    "side_slip_gradient",
+    "understeer_gradient",
+]

@@ -8,15 +8,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from ._errors import ParameterError, check_number
 from .tire import TireParams
 
 GRAVITY_MPS2 = 9.81
 """Standard gravity used throughout, m/s^2."""
-
-
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,7 +129,7 @@ class VehicleParams:
         """Upper corner of U: (T_f N m, T_r N m, delta rad)."""
         return (self.torque_front_max_nm, self.torque_rear_max_nm, self.steer_max_rad)
 
-    def replace(self, **changes: Any) -> "VehicleParams":
+    def replace(self, **changes: Any) -> VehicleParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -142,7 +141,7 @@ class VehicleParams:
         return data
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "VehicleParams":
+    def from_dict(cls, data: Mapping[str, Any]) -> VehicleParams:
         """Validated vehicle from a mapping; missing fields take the berline's values.
 
         ``steer_max_deg`` (degrees) is accepted in place of ``steer_max_rad``. Unknown keys are an
@@ -160,9 +159,13 @@ class VehicleParams:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
         if unknown:
-            raise ParameterError(unknown[0], f"unknown vehicle field (known: {', '.join(sorted(names))}, steer_max_deg)")
+            raise ParameterError(
+                unknown[0], f"unknown vehicle field (known: {', '.join(sorted(names))}, steer_max_deg)"
+            )
         if "tire" in values:
-            values["tire"] = values["tire"] if isinstance(values["tire"], TireParams) else TireParams.from_dict(values["tire"])
+            values["tire"] = (
+                values["tire"] if isinstance(values["tire"], TireParams) else TireParams.from_dict(values["tire"])
+            )
         base = berline()
         return dataclasses.replace(base, **values) if values else base
 
@@ -223,11 +226,34 @@ def commonroad_tire() -> TireParams:
     """
     coefficients = {f.name: 0.0 for f in dataclasses.fields(TireParams) if f.name[0] in "pqr"}
     coefficients.update(
-        pCx1=1.6411, pDx1=1.1739, pEx1=0.46403, pKx1=22.303, pHx1=0.0012297, pVx1=-8.8098e-06,
-        rBx1=13.276, rBx2=-13.778, rCx1=1.2568, rEx1=0.65225, rHx1=0.0050722,
-        pCy1=1.3507, pDy1=1.0489, pDy3=-2.8821, pEy1=-0.0074722, pKy1=-21.92 * 100.0, pKy2=100.0, pKy4=1.0,
-        rBy1=7.1433, rBy2=9.1916, rBy3=-0.027856, rCy1=1.0719, rEy1=-0.27572, rHy1=5.7448e-06,
-        rVy1=-0.027825, rVy4=12.12, rVy5=1.9, rVy6=-10.704,
+        pCx1=1.6411,
+        pDx1=1.1739,
+        pEx1=0.46403,
+        pKx1=22.303,
+        pHx1=0.0012297,
+        pVx1=-8.8098e-06,
+        rBx1=13.276,
+        rBx2=-13.778,
+        rCx1=1.2568,
+        rEx1=0.65225,
+        rHx1=0.0050722,
+        pCy1=1.3507,
+        pDy1=1.0489,
+        pDy3=-2.8821,
+        pEy1=-0.0074722,
+        pKy1=-21.92 * 100.0,
+        pKy2=100.0,
+        pKy4=1.0,
+        rBy1=7.1433,
+        rBy2=9.1916,
+        rBy3=-0.027856,
+        rCy1=1.0719,
+        rEy1=-0.27572,
+        rHy1=5.7448e-06,
+        rVy1=-0.027825,
+        rVy4=12.12,
+        rVy5=1.9,
+        rVy6=-10.704,
     )
     return TireParams(fz_nominal_n=4000.0, unloaded_radius_m=0.344, **coefficients)
 

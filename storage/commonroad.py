@@ -53,18 +53,55 @@ is met to a relative 4.5e-4 for loads up to 3 FNOMIN (x / sqrt(1 + x^2) with x <
 
 # CommonRoad tire key -> our field, same meaning (zero camber).
 _SAME = {
-    "p_cx1": "pCx1", "p_dx1": "pDx1", "p_ex1": "pEx1", "p_kx1": "pKx1", "p_hx1": "pHx1", "p_vx1": "pVx1",
-    "r_bx1": "rBx1", "r_bx2": "rBx2", "r_cx1": "rCx1", "r_ex1": "rEx1", "r_hx1": "rHx1",
-    "p_cy1": "pCy1", "p_dy1": "pDy1", "p_dy3": "pDy3", "p_ey1": "pEy1",
-    "r_by1": "rBy1", "r_by2": "rBy2", "r_by3": "rBy3", "r_cy1": "rCy1", "r_ey1": "rEy1", "r_hy1": "rHy1",
-    "r_vy1": "rVy1", "r_vy4": "rVy4", "r_vy5": "rVy5", "r_vy6": "rVy6",
+    "p_cx1": "pCx1",
+    "p_dx1": "pDx1",
+    "p_ex1": "pEx1",
+    "p_kx1": "pKx1",
+    "p_hx1": "pHx1",
+    "p_vx1": "pVx1",
+    "r_bx1": "rBx1",
+    "r_bx2": "rBx2",
+    "r_cx1": "rCx1",
+    "r_ex1": "rEx1",
+    "r_hx1": "rHx1",
+    "p_cy1": "pCy1",
+    "p_dy1": "pDy1",
+    "p_dy3": "pDy3",
+    "p_ey1": "pEy1",
+    "r_by1": "rBy1",
+    "r_by2": "rBy2",
+    "r_by3": "rBy3",
+    "r_cy1": "rCy1",
+    "r_ey1": "rEy1",
+    "r_hy1": "rHy1",
+    "r_vy1": "rVy1",
+    "r_vy4": "rVy4",
+    "r_vy5": "rVy5",
+    "r_vy6": "rVy6",
 }
 # CommonRoad multiplies its lateral shifts by sign(camber): at zero camber they vanish. p_dx3, r_vy3:
 # camber terms of a form our (zero-camber) model lacks.
 _CAMBER_GATED = ("p_hy1", "p_hy3", "p_vy1", "p_vy3", "p_dx3", "r_vy3")
 
-_VEHICLE_KEYS = ("m", "a", "b", "h_cg", "T_f", "T_r", "R_w", "I_y_w", "I_z", "I_Phi_s", "I_y_s",
-                 "K_sf", "K_sr", "K_sdf", "K_sdr", "T_sb", "T_se")
+_VEHICLE_KEYS = (
+    "m",
+    "a",
+    "b",
+    "h_cg",
+    "T_f",
+    "T_r",
+    "R_w",
+    "I_y_w",
+    "I_z",
+    "I_Phi_s",
+    "I_y_s",
+    "K_sf",
+    "K_sr",
+    "K_sdf",
+    "K_sdr",
+    "T_sb",
+    "T_se",
+)
 
 
 def parse_simple_yaml(text: str, source: str = "yaml") -> dict[str, Any]:
@@ -130,8 +167,9 @@ def tire_from_commonroad(block: Mapping[str, Any], unloaded_radius_m: float) -> 
     known = set(_SAME) | {"p_ky1"} | set(_CAMBER_GATED)
     unknown = sorted(set(block) - known)
     if unknown:
-        raise ParameterError(f"tire.{unknown[0]}", "unknown CommonRoad tire coefficient (known: "
-                             + ", ".join(sorted(known)) + ")")
+        raise ParameterError(
+            f"tire.{unknown[0]}", "unknown CommonRoad tire coefficient (known: " + ", ".join(sorted(known)) + ")"
+        )
     try:
         tire = TireParams(fz_nominal_n=FNOMIN_N, unloaded_radius_m=unloaded_radius_m, **values)
     except ParameterError as exc:
@@ -140,8 +178,9 @@ def tire_from_commonroad(block: Mapping[str, Any], unloaded_radius_m: float) -> 
     return tire, tuple(f"tire.{k}" for k in _CAMBER_GATED if k in block)
 
 
-def vehicle_from_commonroad(data: Mapping[str, Any], name: str,
-                            tire_half_width_m: float = 0.1) -> tuple[VehicleParams, tuple[str, ...]]:
+def vehicle_from_commonroad(
+    data: Mapping[str, Any], name: str, tire_half_width_m: float = 0.1
+) -> tuple[VehicleParams, tuple[str, ...]]:
     """A VehicleParams from a parsed CommonRoad parameter set (see the module docstring for each
     field's derivation), and the keys it does not use. Errors name the CommonRoad key."""
     if not isinstance(data, Mapping):
@@ -159,19 +198,46 @@ def vehicle_from_commonroad(data: Mapping[str, Any], name: str,
     torque = g["m"] * g["R_w"] * a_max  # total wheel torque at |u| = a_max, N m
     tire, unused_tire = tire_from_commonroad(data.get("tire", {}), unloaded_radius_m=g["R_w"])
     fields = dict(
-        name=name, mass_kg=g["m"], lf_m=g["a"], lr_m=g["b"], half_track_m=(g["T_f"] + g["T_r"]) / 4.0,
-        tire_half_width_m=tire_half_width_m, cog_height_m=g["h_cg"], wheel_radius_m=g["R_w"],
-        wheel_inertia_kgm2=g["I_y_w"], yaw_inertia_kgm2=g["I_z"], roll_inertia_kgm2=g["I_Phi_s"],
-        pitch_inertia_kgm2=g["I_y_s"], suspension_stiffness_npm=(g["K_sf"] + g["K_sr"]) / 2.0,
-        suspension_damping_nspm=(g["K_sdf"] + g["K_sdr"]) / 2.0, drag_area_m2=0.0, air_density_kgpm3=1.2,
-        torque_front_min_nm=-g["T_sb"] * torque / 2.0, torque_front_max_nm=g["T_se"] * torque / 2.0,
-        torque_rear_min_nm=-(1.0 - g["T_sb"]) * torque / 2.0, torque_rear_max_nm=(1.0 - g["T_se"]) * torque / 2.0,
-        steer_max_rad=steer, mirror_right_tires=True, tire=tire,
+        name=name,
+        mass_kg=g["m"],
+        lf_m=g["a"],
+        lr_m=g["b"],
+        half_track_m=(g["T_f"] + g["T_r"]) / 4.0,
+        tire_half_width_m=tire_half_width_m,
+        cog_height_m=g["h_cg"],
+        wheel_radius_m=g["R_w"],
+        wheel_inertia_kgm2=g["I_y_w"],
+        yaw_inertia_kgm2=g["I_z"],
+        roll_inertia_kgm2=g["I_Phi_s"],
+        pitch_inertia_kgm2=g["I_y_s"],
+        suspension_stiffness_npm=(g["K_sf"] + g["K_sr"]) / 2.0,
+        suspension_damping_nspm=(g["K_sdf"] + g["K_sdr"]) / 2.0,
+        drag_area_m2=0.0,
+        air_density_kgpm3=1.2,
+        torque_front_min_nm=-g["T_sb"] * torque / 2.0,
+        torque_front_max_nm=g["T_se"] * torque / 2.0,
+        torque_rear_min_nm=-(1.0 - g["T_sb"]) * torque / 2.0,
+        torque_rear_max_nm=(1.0 - g["T_se"]) * torque / 2.0,
+        steer_max_rad=steer,
+        mirror_right_tires=True,
+        tire=tire,
     )
-    source_key = {"mass_kg": "m", "lf_m": "a", "lr_m": "b", "half_track_m": "T_f", "cog_height_m": "h_cg",
-                  "wheel_radius_m": "R_w", "wheel_inertia_kgm2": "I_y_w", "yaw_inertia_kgm2": "I_z",
-                  "roll_inertia_kgm2": "I_Phi_s", "pitch_inertia_kgm2": "I_y_s", "suspension_stiffness_npm": "K_sf",
-                  "suspension_damping_nspm": "K_sdf", "torque_front_max_nm": "T_se", "steer_max_rad": "steering.max"}
+    source_key = {
+        "mass_kg": "m",
+        "lf_m": "a",
+        "lr_m": "b",
+        "half_track_m": "T_f",
+        "cog_height_m": "h_cg",
+        "wheel_radius_m": "R_w",
+        "wheel_inertia_kgm2": "I_y_w",
+        "yaw_inertia_kgm2": "I_z",
+        "roll_inertia_kgm2": "I_Phi_s",
+        "pitch_inertia_kgm2": "I_y_s",
+        "suspension_stiffness_npm": "K_sf",
+        "suspension_damping_nspm": "K_sdf",
+        "torque_front_max_nm": "T_se",
+        "steer_max_rad": "steering.max",
+    }
     try:
         vehicle = VehicleParams(**fields)
     except ParameterError as exc:
@@ -183,8 +249,9 @@ def vehicle_from_commonroad(data: Mapping[str, Any], name: str,
     return vehicle, tuple(unused) + unused_tire
 
 
-def read_commonroad(path: str | os.PathLike, name: str | None = None,
-                    tire_path: str | os.PathLike | None = None) -> tuple[VehicleParams, tuple[str, ...]]:
+def read_commonroad(
+    path: str | os.PathLike, name: str | None = None, tire_path: str | os.PathLike | None = None
+) -> tuple[VehicleParams, tuple[str, ...]]:
     """Read a CommonRoad ``parameters_vehicle<N>.yaml`` (see :func:`vehicle_from_commonroad`); the
     vehicle is named ``name`` or the file's stem.
 

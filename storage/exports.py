@@ -83,5 +83,14 @@ def export(approx: ConvexApproximation, fmt: str, out: str | os.PathLike) -> lis
         raise NearLimitsError(f"cannot write {str(out)!r}: {exc}") from None
 
 
-__all__ = ["FORMATS", "SCHEMA_FILE", "constraint_schema", "write_casadi", "write_c", "write_constraint_json",
-           "write_ggv", "write_ax_max_machines", "export"]
+__all__ = [
+    "FORMATS",
+    "SCHEMA_FILE",
+    "constraint_schema",
+    "write_casadi",
+    "write_c",
+    "write_constraint_json",
+    "write_ggv",
+    "write_ax_max_machines",
+    "export",
+]

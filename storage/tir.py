@@ -44,15 +44,50 @@ MAX_TIR_BYTES = 1_000_000
 
 # Unit names (lower case) -> factor to SI.
 UNITS_TO_SI = {
-    "LENGTH": {"meter": 1.0, "metre": 1.0, "m": 1.0, "mm": 1e-3, "millimeter": 1e-3, "millimetre": 1e-3,
-               "cm": 1e-2, "centimeter": 1e-2, "km": 1e3, "kilometer": 1e3, "inch": 0.0254, "in": 0.0254,
-               "foot": 0.3048, "ft": 0.3048},
-    "FORCE": {"newton": 1.0, "n": 1.0, "kn": 1e3, "kilonewton": 1e3, "lbf": 4.4482216152605,
-              "pound_force": 4.4482216152605, "kgf": 9.80665, "kilogram_force": 9.80665},
-    "ANGLE": {"radians": 1.0, "radian": 1.0, "rad": 1.0, "degrees": math.pi / 180.0, "degree": math.pi / 180.0,
-              "deg": math.pi / 180.0},
-    "MASS": {"kg": 1.0, "kilogram": 1.0, "gram": 1e-3, "g": 1e-3, "tonne": 1e3, "pound_mass": 0.45359237,
-             "lbm": 0.45359237, "slug": 14.5939029},
+    "LENGTH": {
+        "meter": 1.0,
+        "metre": 1.0,
+        "m": 1.0,
+        "mm": 1e-3,
+        "millimeter": 1e-3,
+        "millimetre": 1e-3,
+        "cm": 1e-2,
+        "centimeter": 1e-2,
+        "km": 1e3,
+        "kilometer": 1e3,
+        "inch": 0.0254,
+        "in": 0.0254,
+        "foot": 0.3048,
+        "ft": 0.3048,
+    },
+    "FORCE": {
+        "newton": 1.0,
+        "n": 1.0,
+        "kn": 1e3,
+        "kilonewton": 1e3,
+        "lbf": 4.4482216152605,
+        "pound_force": 4.4482216152605,
+        "kgf": 9.80665,
+        "kilogram_force": 9.80665,
+    },
+    "ANGLE": {
+        "radians": 1.0,
+        "radian": 1.0,
+        "rad": 1.0,
+        "degrees": math.pi / 180.0,
+        "degree": math.pi / 180.0,
+        "deg": math.pi / 180.0,
+    },
+    "MASS": {
+        "kg": 1.0,
+        "kilogram": 1.0,
+        "gram": 1e-3,
+        "g": 1e-3,
+        "tonne": 1e3,
+        "pound_mass": 0.45359237,
+        "lbm": 0.45359237,
+        "slug": 14.5939029,
+    },
     "TIME": {"second": 1.0, "sec": 1.0, "s": 1.0, "millisecond": 1e-3, "ms": 1e-3, "minute": 60.0, "hour": 3600.0},
 }
 
@@ -77,8 +112,11 @@ _RANGES = {  # result name -> (section, low key, high key, unit kind)
 
 def _placement() -> dict[str, tuple[str, str]]:
     """TireParams field -> (section, .tir key)."""
-    out = {"fz_nominal_n": ("VERTICAL", "FNOMIN"), "unloaded_radius_m": ("DIMENSION", "UNLOADED_RADIUS"),
-           "qsy1": (_ROLLING, "QSY1")}
+    out = {
+        "fz_nominal_n": ("VERTICAL", "FNOMIN"),
+        "unloaded_radius_m": ("DIMENSION", "UNLOADED_RADIUS"),
+        "qsy1": (_ROLLING, "QSY1"),
+    }
     for f in dataclasses.fields(TireParams):
         if f.name in out:
             continue
@@ -190,8 +228,9 @@ def _unit_factors(sections) -> dict[str, float]:
 def _fittyp(sections) -> int:
     value = _number(sections, "MODEL", "FITTYP")
     if value is None:
-        raise ParameterError("MODEL.FITTYP", "missing: the Magic Formula version is needed "
-                             "(6 or 21: MF 5.2, 61/62: MF 6.x)")
+        raise ParameterError(
+            "MODEL.FITTYP", "missing: the Magic Formula version is needed (6 or 21: MF 5.2, 61/62: MF 6.x)"
+        )
     if value not in FITTYPES:
         raise ParameterError("MODEL.FITTYP", f"must be one of {sorted(FITTYPES)} (MF 5.2, 6.1, 6.2), got {value:g}")
     return int(value)
@@ -285,15 +324,29 @@ def parse_tir(text: str, source: str = "tir") -> TirFile:
         notes.append("TYRESIDE RIGHT: mirrored into the left convention (" + ", ".join(MIRRORED) + " negated)")
     width = _number(sections, "DIMENSION", "WIDTH")
     used -= {PLACEMENT[name] for name in CAMBER_ONLY}  # stored, but no force term at zero camber
-    unused = tuple(f"{s}.{k}" for s, entries in sections.items() if s not in ("MDI_HEADER", "_PREAMBLE")
-                   for k in entries if (s, k) not in used)
+    unused = tuple(
+        f"{s}.{k}"
+        for s, entries in sections.items()
+        if s not in ("MDI_HEADER", "_PREAMBLE")
+        for k in entries
+        if (s, k) not in used
+    )
     pressure = [_number(sections, "OPERATING_CONDITIONS", key) for key in ("INFLPRES", "NOMPRES")]
     if None not in pressure and pressure[0] != pressure[1]:
         notes.append("INFLPRES differs from NOMPRES: the forces are those at the nominal pressure")
     if _number(sections, _SCALING, "LMUV") not in (None, 0.0):
         notes.append("LMUV (speed-dependent friction) is not modelled")
     width_m = None if width is None else width * factors["LENGTH"]
-    return TirFile(tire=tire, fittyp=fittyp, tyreside=side, width_m=width_m, ranges=ranges, unused=unused, notes=tuple(notes), header=dict(sections.get("MDI_HEADER", {})))
+    return TirFile(
+        tire=tire,
+        fittyp=fittyp,
+        tyreside=side,
+        width_m=width_m,
+        ranges=ranges,
+        unused=unused,
+        notes=tuple(notes),
+        header=dict(sections.get("MDI_HEADER", {})),
+    )
 
 
 def read_tir(path: str | os.PathLike) -> TirFile:
@@ -318,19 +371,35 @@ def _line(key: str, value) -> str:
     return f"{key:<28} = {text}"
 
 
-def tir_text(tire: TireParams, comment: str = "", width_m: float | None = None,
-             ranges: Mapping[str, tuple[float, float]] | None = None) -> str:
+def tir_text(
+    tire: TireParams,
+    comment: str = "",
+    width_m: float | None = None,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
+) -> str:
     """``tire`` as an MF 6.1 property file (SI units, TYRESIDE LEFT) that :func:`parse_tir` reads back equal.
 
     Numbers are written with Python's shortest exact repr, so the round trip is bit-exact.
     ``comment`` lines go in '$' comments at the top; ``ranges`` as in :attr:`TirFile.ranges`.
     """
     lines = [f"$ {c}".rstrip() for c in comment.splitlines()]
-    lines += ["[MDI_HEADER]", _line("FILE_TYPE", "tir"), _line("FILE_VERSION", 3), _line("FILE_FORMAT", "ASCII"),
-              "[UNITS]", _line("LENGTH", "meter"), _line("FORCE", "newton"), _line("ANGLE", "radians"),
-              _line("MASS", "kg"), _line("TIME", "second"),
-              "[MODEL]", _line("FITTYP", 61), _line("TYRESIDE", "LEFT"),
-              "[DIMENSION]", _line("UNLOADED_RADIUS", tire.unloaded_radius_m)]
+    lines += [
+        "[MDI_HEADER]",
+        _line("FILE_TYPE", "tir"),
+        _line("FILE_VERSION", 3),
+        _line("FILE_FORMAT", "ASCII"),
+        "[UNITS]",
+        _line("LENGTH", "meter"),
+        _line("FORCE", "newton"),
+        _line("ANGLE", "radians"),
+        _line("MASS", "kg"),
+        _line("TIME", "second"),
+        "[MODEL]",
+        _line("FITTYP", 61),
+        _line("TYRESIDE", "LEFT"),
+        "[DIMENSION]",
+        _line("UNLOADED_RADIUS", tire.unloaded_radius_m),
+    ]
     if width_m is not None:
         lines.append(_line("WIDTH", width_m))
     lines += ["[VERTICAL]", _line("FNOMIN", tire.fz_nominal_n)]
@@ -343,8 +412,13 @@ def tir_text(tire: TireParams, comment: str = "", width_m: float | None = None,
     return "\n".join(lines) + "\n"
 
 
-def write_tir(path: str | os.PathLike, tire: TireParams, comment: str = "", width_m: float | None = None,
-              ranges: Mapping[str, tuple[float, float]] | None = None) -> Path:
+def write_tir(
+    path: str | os.PathLike,
+    tire: TireParams,
+    comment: str = "",
+    width_m: float | None = None,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
+) -> Path:
     """Write :func:`tir_text` atomically (``storage.files.write_text``)."""
     return write_text(path, tir_text(tire, comment, width_m, ranges))
 
