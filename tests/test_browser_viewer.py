@@ -63,6 +63,7 @@ def served():
 
     from _web_fakes import CircleTrack, circle_replay, fake_sampler
     from nearlimits.server.viewer import attach_viewer
+    from nearlimits.services import Runtime
 
     class Settings:
         viewer_host = "127.0.0.1"
@@ -72,25 +73,28 @@ def served():
     app = FastAPI()
     if SCREENSHOTS:
         # The README's pictures show the real thing: the 9-DoF envelope, Spielberg, both planners.
-        from nearlimits.core.closed_loop import drive
-        from nearlimits.core.planners.base import Obstacle
-        from nearlimits.server.io import load_track
+        from nearlimits.core import preset
+        from nearlimits.core.planners import Obstacle
+        from nearlimits.services import COARSE_SAMPLES, DriveInputs, EnvelopeQuery
 
-        handle = attach_viewer(app, Settings(), track_loader=load_track)
+        runtime = Runtime.create()
+        handle = attach_viewer(app, runtime, Settings())
         # Compile the sampler on a neighbouring condition first, so the picture's status line
         # shows the time of an uncached answer, not of JIT compilation.
-        from nearlimits.web.envelope_view import COARSE_SAMPLES, EnvelopeQuery, chunked_result
-
-        chunked_result(handle.app.cache, EnvelopeQuery("berline", 20.0, 0.0, 0.95, 2 * COARSE_SAMPLES), COARSE_SAMPLES)
-        track = load_track(None)
-        for planner, label in (("2di", "2DI"), ("kinematic", "kinematic")):
-            result = drive(track, planner=planner, max_time_s=20.0, obstacles=(Obstacle(s_m=180.0, n_m=0.5, radius_m=1.0),))
-            handle.add_replay(f"{label}, Spielberg", result.replay)
+        runtime.envelopes.progressive(EnvelopeQuery(preset("berline"), 20.0, 0.0, 0.95, 2 * COARSE_SAMPLES),
+                                      COARSE_SAMPLES)
+        inputs = DriveInputs(runtime.tracks.resolve(None), max_time_s=20.0,
+                             obstacles=(Obstacle(s_m=180.0, n_m=0.5, radius_m=1.0),))
+        job = runtime.submit_compare(inputs)  # its replays reach the viewer through the registry
+        while job.status in ("queued", "running"):
+            time.sleep(0.5)
+        assert job.status == "succeeded", job.error
     else:
         track = CircleTrack()
-        handle = attach_viewer(app, Settings(), sampler=fake_sampler, track_loader=lambda name: track)
-        handle.add_replay("2DI (synthetic circle)", circle_replay(planner="2di"))
-        handle.add_replay("kinematic (synthetic circle)", circle_replay(planner="kinematic", speed_mps=13.0, phase_rad=-0.2))
+        handle = attach_viewer(app, Runtime.create(sampler=fake_sampler), Settings())
+        handle.add_replay("2DI (synthetic circle)", circle_replay(planner="2di"), track)
+        handle.add_replay("kinematic (synthetic circle)", circle_replay(planner="kinematic", speed_mps=13.0, phase_rad=-0.2),
+                          track)
     port = _free_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", ws="websockets-sansio" if _has_sansio() else "auto"))
     thread = threading.Thread(target=server.run, daemon=True)
