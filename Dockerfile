@@ -46,7 +46,7 @@ USER 10001:10001
 # compile and cache (~/.cache/nearlimits) the two planners' obstacle-free NLPs, so that the first
 # drive request does not pay ~20 s of C compilation.
 RUN python -c "from nearlimits.core import preset; from nearlimits.core.envelope import sample_envelope; sample_envelope(preset('berline'), 20.0, n_samples=1024, seed=0)" \
-    && python -c "from nearlimits.core.planners import make_planner; from nearlimits.server.io import load_track; track = load_track(None); [make_planner(name, track) for name in ('2di', 'kinematic')]"
+    && python -c "from nearlimits.core.planners import make_planner; from nearlimits.storage import load_track; track = load_track(None); [make_planner(name, track) for name in ('2di', 'kinematic')]"
 
 EXPOSE 8000
 VOLUME ["/data"]
