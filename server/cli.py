@@ -11,7 +11,7 @@ import sys
 
 import typer
 
-from .commands import drive, envelope, export, serve, simulate
+from .commands import drive, envelope, export, raceline, serve, simulate
 
 app = typer.Typer(
     name="nearlimits",
@@ -27,7 +27,7 @@ def _root() -> None:
 
 
 # Each module defines ``register(app)``.
-COMMAND_MODULES = (simulate, envelope, drive, export, serve)
+COMMAND_MODULES = (simulate, envelope, drive, raceline, export, serve)
 
 for _module in COMMAND_MODULES:
     _module.register(app)
