@@ -269,13 +269,14 @@ def test_plans_stay_on_the_track_braking_into_spielberg_turn_1(spielberg):
 
 @pytest.mark.parametrize("name", ["2di", "kinematic"])
 def test_viability_profile_can_brake_for_every_corner(spielberg, name):
-    """v_max(s) lies below the curvature limit sqrt(a_lat / |kappa|) (so well below it at the Remus
-    hairpin, R ~ 7.7 m at s ~ 1395 m) and never needs more than the car's straight-line braking
-    between two samples (the front brakes' torque limit, ~7.3 m/s^2 for the berline)."""
+    """The centreline's v_max(s) lies below the curvature limit sqrt(a_lat / |kappa|) (so well below
+    it at the Remus hairpin, R ~ 7.7 m at s ~ 1395 m) and never needs more than the car's
+    straight-line braking between two samples (the front brakes' torque limit, ~7.3 m/s^2 for the
+    berline). The race line's bound: tests/test_planner_raceline.py."""
     from nearlimits.core.tracking import braking_capability
 
     car = berline()
-    planner = make_planner(name, spielberg, car, **UNTIMED)
+    planner = make_planner(name, spielberg, car, viability="centreline", **UNTIMED)
     v = planner.viable_speed(spielberg.s_m)
     a_lat = planner.viability_limits["lateral_mps2"]
     kappa = np.abs(spielberg.kappa_1pm)

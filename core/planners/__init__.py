@@ -13,6 +13,7 @@ from ..vehicle import berline
 from .base import Obstacle, Plan, Planner, PlannerState
 from .double_integrator import DoubleIntegratorPlanner
 from .kinematic import KinematicBicyclePlanner
+from .viability import VIABILITY_SOURCES
 
 PLANNER_NAMES = ("2di", "kinematic")
 
@@ -20,7 +21,9 @@ PLANNER_NAMES = ("2di", "kinematic")
 def make_planner(name: str, track, vehicle=None, approximation=None, **options) -> Planner:
     """A planner by name: "2di" (constrained double integrator, uses ``approximation``, the
     paper's constants when None) or "kinematic" (kinematic bicycle, uses ``vehicle``, the berline
-    when None). ``options`` go to the planner's constructor (horizon_s, step_s, max_iter, ...)."""
+    when None). ``options`` go to the planner's constructor (horizon_s, step_s, max_iter, ...),
+    among them ``mu`` (road friction: approximation, braking and speed bound) and ``viability``
+    ("raceline" (default), "centreline", a RaceLine or an array of m/s per track sample)."""
     if name == "2di":
         return DoubleIntegratorPlanner(track, approximation=approximation, vehicle=vehicle, **options)
     if name == "kinematic":
@@ -32,6 +35,7 @@ def make_planner(name: str, track, vehicle=None, approximation=None, **options) 
 
 __all__ = [
     "PLANNER_NAMES",
+    "VIABILITY_SOURCES",
     "DoubleIntegratorPlanner",
     "KinematicBicyclePlanner",
     "Obstacle",

@@ -31,8 +31,14 @@ Consistency with the car (documented choices):
   approximation's beta = 9.0 m/s^2 is the union over initial side-slip angles, while the plant
   holds ~8.7 m/s^2 in a steady turn and its tracking controller needs some grip to correct.
   1.0 gives the paper's constants unchanged.
-- The viability profile (``viability.viability_speed_profile``) uses a_lat = margin * beta, braking =
-  min(margin alpha, -margin a_X^min(v_mid), straight_braking) and a_X^max(v) * margin.
+- ``mu`` (road friction, default: the approximation's own): the approximation becomes
+  ``approximation.at_friction(mu)`` (the one friction rule: every bound scaled), the straight-line
+  braking ``braking_capability(vehicle, mu)`` and the viability profile follows both.
+- The viability profile (``viability``): "raceline" (default) is the QSS speed profile
+  (``core.speed_profile``) of the minimum-curvature line on the planner's own limits (the
+  approximation times ``approximation_margin`` at mu, the straight-line braking), mapped onto the
+  track's s; "centreline" is the friction-ellipse pass along the centreline with a_lat = margin *
+  beta, braking = min(margin alpha, -margin a_X^min(v_mid), straight_braking) and a_X^max(v) * margin.
 """
 
 from __future__ import annotations
@@ -42,11 +48,13 @@ import numpy as np
 
 from .._errors import ParameterError, check_number
 from ..approximation import ConvexApproximation, paper_approximation
+from ..speed_profile import GripLimits
 from ..tracking import braking_capability
 from ..vehicle import berline
 from .base import Plan, PlannerState
 from .frenet_mpc import FrenetMPC
 from .options import TRACK_MARGIN_M, HorizonOptions
+from .viability import raceline_profile
 
 
 class DoubleIntegratorPlanner(FrenetMPC):
@@ -70,16 +78,21 @@ class DoubleIntegratorPlanner(FrenetMPC):
         vehicle=None,
         approximation_margin: float = 0.95,
         straight_braking_mps2: float | None = None,
+        mu: float | None = None,
+        viability="raceline",
         **options,
     ):
         if approximation is None:
             approximation = paper_approximation()
         if not isinstance(approximation, ConvexApproximation):
             raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
-        self.approximation = approximation
+        self.mu = approximation.mu if mu is None else check_number("mu", mu, 0.05, 2.0)
+        """Road friction the planner's limits are for."""
+        self.approximation = approximation.at_friction(self.mu)
         self.approximation_margin = check_number("approximation_margin", approximation_margin, 0.5, 1.0)
+        self.vehicle = vehicle if vehicle is not None else berline()
         if straight_braking_mps2 is None:
-            straight_braking_mps2 = braking_capability(vehicle if vehicle is not None else berline())
+            straight_braking_mps2 = braking_capability(self.vehicle, self.mu)
         self.straight_braking_mps2 = check_number("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
         self.vy_ratio_max = check_number("vy_ratio_max", vy_ratio_max, 0.0, 1.0)
         self.vx_min_mps = check_number("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
@@ -93,11 +106,22 @@ class DoubleIntegratorPlanner(FrenetMPC):
             options.setdefault("footprint_front_m", vehicle.lf_m)
             options.setdefault("footprint_rear_m", vehicle.lr_m)
         opts = HorizonOptions(horizon_s=horizon_s, step_s=step_s, **options)
-        a, m = approximation, self.approximation_margin
+        a, m = self.approximation, self.approximation_margin
         lateral = m * a.beta_mps2
         braking = min(m * a.alpha_mps2, -m * a.ax_min(0.5 * sum(a.v_range_mps)), self.straight_braking_mps2)
         super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=braking,
-                         accel_mps2=lambda v: m * float(a.ax_max(max(v, a.v_range_mps[0]))))
+                         accel_mps2=lambda v: m * float(a.ax_max(max(v, a.v_range_mps[0]))), viability=viability)
+
+    @property
+    def grip_limits(self) -> GripLimits:
+        """The planner's own limits as a speed profile sees them: the approximation at mu times the
+        margin, the straight-line braking, the top speed."""
+        a = self.approximation
+        return GripLimits(a.at_friction(a.mu * self.approximation_margin), self.straight_braking_mps2,
+                          self.options.v_max_mps)
+
+    def _raceline(self):
+        return raceline_profile(self.track, self.vehicle, self.grip_limits)
 
     # --- model hooks -------------------------------------------------------------------------
     def rhs(self, x, u, kappa):

@@ -26,7 +26,7 @@ from .nlp import StagedNLP, build_staged_nlp
 from .options import HorizonOptions
 from .parameters import obstacle_params, obstacle_slots, track_params
 from .solve_policy import SolveCounters, SolveRequest, solve
-from .viability import periodic_speed, viability_speed_profile
+from .viability import periodic_speed, profile_from, viability_speed_profile
 
 
 class FrenetMPC:
@@ -54,7 +54,7 @@ class FrenetMPC:
     _guess_controls: tuple[float, ...]
 
     def __init__(self, track: Track, options: HorizonOptions, lateral_mps2: float, braking_mps2: float,
-                 accel_mps2: Callable[[float], float] | float):
+                 accel_mps2: Callable[[float], float] | float, viability="raceline"):
         if not isinstance(track, Track):
             raise ParameterError("track", f"must be a nearlimits.core.track.Track, got {type(track).__name__}")
         self.track = track
@@ -64,7 +64,12 @@ class FrenetMPC:
         self.n_steps = options.n_steps
         self.viability_limits = {"lateral_mps2": float(lateral_mps2), "braking_mps2": float(braking_mps2)}
         """Lateral and braking limits (m/s^2) of the viability profile."""
-        self._v_viable = viability_speed_profile(track, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps)
+        self._v_viable, self.viability_line = profile_from(
+            track, viability, self._raceline,
+            lambda: viability_speed_profile(track, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps))
+        """v_max per track sample (m/s), and the race line it came from (None: centreline or an array)."""
+        self.viability_source = viability if isinstance(viability, str) else type(viability).__name__
+        """"raceline", "centreline", "RaceLine" or "ndarray"."""
         self.counters = SolveCounters()
         self.last_controls: np.ndarray | None = None
         """Controls of the last returned plan, (N, nu): (a_x, a_y, a_psi) or (a, delta)."""
@@ -147,6 +152,10 @@ class FrenetMPC:
         self._cold_state_fill(X, speeds)
         U = np.tile(np.asarray(self._guess_controls, dtype=float), (N, 1))
         return X, U
+
+    def _raceline(self):
+        """Hook: the minimum-curvature race line with this planner's speed profile (a RaceLine)."""
+        raise ParameterError("viability", f"the {self.name} planner has no race-line profile; use 'centreline'")
 
     def _cold_state_fill(self, X: np.ndarray, v: np.ndarray) -> None:
         """Hook: set model-specific states of a cold guess (e.g. velocities; ``v`` per node, m/s)."""

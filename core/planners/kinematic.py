@@ -15,8 +15,9 @@ Bounds (documented choices, as usual in the literature):
 - a in [a_min, a_max]: a_max = drive torque limit 2 T_f,max / (r_w M) capped at g (about 4.4 m/s^2
   for the berline, the paper's a_X^max(0) = 4.3), a_min = -min(mu g, straight-line braking of the
   car) (``core.tracking.braking_capability``: 7.3 m/s^2 for the berline, front-brake limited).
-- The same viability bound v <= v_max(s) at every node as the 2DI planner (``viability``),
-  computed with this planner's own lateral bound (0.5 mu g), braking a_min and drive a_max.
+- The same viability bound v <= v_max(s) at every node as the 2DI planner (``viability``: the
+  minimum-curvature race line's or the centreline's speed profile), computed with this planner's
+  own friction ellipse: lateral bound (0.5 mu g), braking a_min and drive a_max.
 - |delta| <= vehicle.steer_max_rad (30 deg) and a steering-rate bound
   |delta_k - delta_{k-1}| <= ``steer_rate_max_radps`` * step (default 0.7 rad/s, a typical EPS rate).
 - combined (default True): (a / a_lim)^2 + (a_lat / a_lat,max)^2 <= 1, a_lim = a_max or -a_min by
@@ -52,6 +53,7 @@ from ..vehicle import GRAVITY_MPS2, VehicleParams
 from .base import Plan, PlannerState
 from .frenet_mpc import FrenetMPC
 from .options import TRACK_MARGIN_M, HorizonOptions
+from .viability import ellipse_raceline
 
 
 class KinematicBicyclePlanner(FrenetMPC):
@@ -78,6 +80,7 @@ class KinematicBicyclePlanner(FrenetMPC):
         approximation=None,
         straight_braking_mps2: float | None = None,
         combined: bool = True,
+        viability="raceline",
         **options,
     ):
         if not isinstance(vehicle, VehicleParams):
@@ -107,8 +110,13 @@ class KinematicBicyclePlanner(FrenetMPC):
         options.setdefault("footprint_front_m", vehicle.lf_m)
         options.setdefault("footprint_rear_m", vehicle.lr_m)
         opts = HorizonOptions(horizon_s=horizon_s, step_s=step_s, **options)
-        lateral = self.ay_max_mps2 if self.ay_max_mps2 is not None else self.mu * GRAVITY_MPS2
-        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=-self.a_min_mps2, accel_mps2=self.a_max_mps2)
+        self._viability_lateral_mps2 = self.ay_max_mps2 if self.ay_max_mps2 is not None else self.mu * GRAVITY_MPS2
+        super().__init__(track, opts, lateral_mps2=self._viability_lateral_mps2, braking_mps2=-self.a_min_mps2,
+                         accel_mps2=self.a_max_mps2, viability=viability)
+
+    def _raceline(self):
+        return ellipse_raceline(self.track, self.vehicle, self._viability_lateral_mps2, -self.a_min_mps2,
+                                self.a_max_mps2, self.options.v_max_mps, self.mu)
 
     # --- model hooks -------------------------------------------------------------------------
     def _beta(self, delta):

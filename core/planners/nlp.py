@@ -184,7 +184,7 @@ def _track_rows(lay: _Layout, model: FrenetModel, o: HorizonOptions, x, e, ev, l
         rows += lay.con(-lin(5, s_k) - right_edge - e, -ca.inf, 0.0)
     for expr, lo, hi in model.soft_state_constraints(x):
         rows += lay.con(expr - e, lo, hi)
-    if o.viability or last:
+    if o.viability_every_node or last:
         # viability: from here the corners ahead can still be taken (soft, own slack)
         rows += lay.con(model.speed(x) - lin(7, s_k) - ev, -ca.inf, 0.0)
     return rows

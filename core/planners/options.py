@@ -57,8 +57,9 @@ class HorizonOptions:
     first_solve_time_s: float = 2.0
     """Wall-clock limit of a solve with no previous plan to fall back on (the first, or after
     reset()), s: the solver is restarted from its iterate and re-linearised while this lasts."""
-    viability: bool = True
-    """Bound v <= v_max(s) (the viability profile) at every node, softly; False: last node only."""
+    viability_every_node: bool = True
+    """Bound v <= v_max(s) (the viability profile) at every node, softly; False: last node only.
+    (Where v_max(s) comes from is the planners' ``viability`` argument.)"""
     v_max_mps: float = 90.0
     """Upper bound on the planned speed, m/s (also caps the viability profile)."""
     solver: str | None = None

@@ -3,23 +3,46 @@ the corners ahead can still be taken, bounding the planners' speed at every node
 
 Maximising progress alone over a 3 s horizon lets a plan reach a speed from which a corner just
 beyond the horizon cannot be taken; this bound is a feasibility bound, not a reference speed (see
-docs/planners.md). It is a plain function of the track and the limits so that another profile
-(a race line's, a measured one) can replace it by an array.
+docs/planners.md). Two sources, one array per track sample either way:
+
+- ``"centreline"``: a forward-backward pass on a friction ellipse along the centreline's curvature
+  (:func:`viability_speed_profile`). The MPC cuts corners but never carries more speed than the
+  centreline allows (Spielberg's centreline QSS lap is 8 % slower than its race line's).
+- ``"raceline"``: the speed profile of the minimum-curvature race line (``core.raceline``), mapped
+  onto the centreline's arc length: the race line's point at centreline s (its offset n(s)) has
+  speed v_line(s), and v_max(s) = v_line(s). The MPC still chooses its own path; the bound says
+  how fast a path through that cross-section can be when it runs on the line.
+
+The race line's QSS on the planner's own limits (the approximation with its margin, at the road's
+friction, and the car's straight-line braking) takes a few seconds (the min-curvature QP and the
+passes); :func:`raceline_profile` caches it per (track, vehicle, limits) in this process.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Callable
 
 import numpy as np
 
+from .._errors import ParameterError
+from ..raceline import RaceLine, line_geometry, line_half_width, min_curvature_offsets, offset_line
+from ..speed_profile import GripLimits
 from ..track import Track
+from ..vehicle import VehicleParams
+
+VIABILITY_SOURCES = ("raceline", "centreline")
+"""Named sources of the viability profile (or pass a RaceLine, or an array per track sample)."""
+_CACHE_SIZE = 16
+_RACELINES: dict[tuple, RaceLine] = {}
 
 
-def viability_speed_profile(track: Track, lateral_mps2: float, braking_mps2: float,
-                            accel_mps2: Callable[[float], float] | float, v_max_mps: float) -> np.ndarray:
-    """Maximum-speed profile v_max(s) of the centreline (m/s at each track sample, periodic).
+def ellipse_speed_profile(kappa_1pm, ds_m, lateral_mps2: float, braking_mps2: float,
+                          accel_mps2: Callable[[float], float] | float, v_max_mps: float) -> np.ndarray:
+    """Maximum-speed profile (m/s at each sample, periodic) of a closed line given by its samples'
+    curvatures ``kappa_1pm`` (1/m) and the lengths ``ds_m`` (m, a scalar or one per sample) from
+    each sample to the next.
 
     ``lateral_mps2``: lateral acceleration limit, m/s^2; ``braking_mps2``: straight-line braking
     (positive), m/s^2; ``accel_mps2``: drive limit, m/s^2, a constant or a function of the speed in
@@ -34,10 +57,10 @@ def viability_speed_profile(track: Track, lateral_mps2: float, braking_mps2: flo
     From any speed at or below this profile the corners ahead can still be taken with these limits
     (straight-line braking ``braking_mps2`` is the most the car can do); above it they cannot.
     """
-    kappa = np.abs(np.asarray(track.kappa_1pm, float))
+    kappa = np.abs(np.asarray(kappa_1pm, float))
     v = np.minimum(np.sqrt(lateral_mps2 / np.maximum(kappa, 1e-9)), v_max_mps)
-    ds = track.step_m
     k = len(v)
+    ds = np.broadcast_to(np.asarray(ds_m, float), (k,))
     accel = accel_mps2 if callable(accel_mps2) else (lambda _v, a=float(accel_mps2): a)
 
     def share(vv, kap):  # fraction of the longitudinal grip left while cornering
@@ -46,13 +69,110 @@ def viability_speed_profile(track: Track, lateral_mps2: float, braking_mps2: flo
     for _ in range(2):
         for i in range(k - 1, -1, -1):
             vn = v[(i + 1) % k]
-            v[i] = min(v[i], math.sqrt(vn * vn + 2.0 * braking_mps2 * share(vn, kappa[i]) * ds))
+            v[i] = min(v[i], math.sqrt(vn * vn + 2.0 * braking_mps2 * share(vn, kappa[i]) * ds[i]))
     for _ in range(2):
         for i in range(k):
             vp = v[i - 1]
             a = max(float(accel(vp)), 0.0) * share(vp, kappa[i])
-            v[i] = min(v[i], math.sqrt(vp * vp + 2.0 * a * ds))
+            v[i] = min(v[i], math.sqrt(vp * vp + 2.0 * a * ds[i - 1]))
     return v
+
+
+def viability_speed_profile(track: Track, lateral_mps2: float, braking_mps2: float,
+                            accel_mps2: Callable[[float], float] | float, v_max_mps: float) -> np.ndarray:
+    """The centreline's maximum-speed profile v_max(s) (m/s at each track sample, periodic): the
+    :func:`ellipse_speed_profile` of the centreline's curvature at the track's step."""
+    return ellipse_speed_profile(track.kappa_1pm, track.step_m, lateral_mps2, braking_mps2, accel_mps2, v_max_mps)
+
+
+def line_speed_on_track(track: Track, line: RaceLine) -> np.ndarray:
+    """A race line's speed at each of the track's samples, m/s: its point at centreline s has
+    speed v(s) (periodic linear interpolation in the centreline arc length where the line was
+    sampled on another grid)."""
+    s_line = np.asarray(line.track_s_m, dtype=float)
+    v_line = np.asarray(line.v_mps, dtype=float)
+    if s_line.shape == track.s_m.shape and np.allclose(s_line, track.s_m, atol=1e-6):
+        return v_line.copy()
+    L = track.length_m
+    order = np.argsort(np.mod(s_line, L))
+    s_sorted, v_sorted = np.mod(s_line, L)[order], v_line[order]
+    return np.interp(track.s_m, np.r_[s_sorted - L, s_sorted, s_sorted + L], np.r_[v_sorted, v_sorted, v_sorted])
+
+
+def _track_key(track: Track) -> tuple:
+    """What identifies a track's geometry (its name, length and a digest of its arrays)."""
+    digest = hashlib.sha1()
+    for arr in (track.s_m, track.x_m, track.y_m, track.w_left_m, track.w_right_m):
+        digest.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+    return track.name, round(float(track.length_m), 6), digest.hexdigest()
+
+
+def _cached(key: tuple, make: Callable):
+    """``make()`` once per ``key`` in this process (a small dict, oldest entry dropped first)."""
+    if key not in _RACELINES:
+        if len(_RACELINES) >= _CACHE_SIZE:
+            _RACELINES.pop(next(iter(_RACELINES)))
+        _RACELINES[key] = make()
+    return _RACELINES[key]
+
+
+def min_curvature_n(track: Track, vehicle: VehicleParams) -> np.ndarray:
+    """Offsets (m, per track sample) of the minimum-curvature line for ``vehicle`` (its width plus
+    ``core.raceline.MARGIN_M`` from each edge), cached: the QP takes a few seconds."""
+    key = ("offsets", _track_key(track), vehicle)
+    return _cached(key, lambda: min_curvature_offsets(track, line_half_width(vehicle))[0])
+
+
+def raceline_profile(track: Track, vehicle: VehicleParams, limits: GripLimits) -> RaceLine:
+    """The minimum-curvature line of ``track`` for ``vehicle`` with its QSS profile under ``limits``
+    (``core.speed_profile``: the convex approximation and the car's braking), cached per (track
+    geometry, vehicle, limits) in this process."""
+    key = ("qss", _track_key(track), vehicle, limits)
+    return _cached(key, lambda: offset_line(track, min_curvature_n(track, vehicle), limits, "mincurv"))
+
+
+def ellipse_raceline(track: Track, vehicle: VehicleParams, lateral_mps2: float, braking_mps2: float,
+                     accel_mps2: float, v_max_mps: float, mu: float) -> RaceLine:
+    """The minimum-curvature line with the :func:`ellipse_speed_profile` of its own curvature (for a
+    planner whose limits are a friction ellipse, not the convex approximation: the kinematic
+    bicycle), cached; ``mu`` is only recorded on the line."""
+    key = ("ellipse", _track_key(track), vehicle, lateral_mps2, braking_mps2, accel_mps2, v_max_mps, mu)
+
+    def make() -> RaceLine:
+        n = min_curvature_n(track, vehicle)
+        x, y = track.from_frenet(track.s_m, n)
+        s, psi, kappa, length = line_geometry(x, y)
+        ds = np.diff(np.append(s, length))
+        v = ellipse_speed_profile(kappa, ds, lateral_mps2, braking_mps2, accel_mps2, v_max_mps)
+        v_next = np.roll(v, -1)
+        return RaceLine(track_s_m=np.asarray(track.s_m, dtype=float), n_m=n, s_m=s, x_m=np.asarray(x),
+                        y_m=np.asarray(y), psi_rad=psi, kappa_1pm=kappa, v_mps=v, ax_mps2=(v_next**2 - v**2) / (2 * ds),
+                        ay_mps2=v * v * kappa, length_m=length, lap_time_s=float(np.sum(2 * ds / (v + v_next))),
+                        method="mincurv", mu=mu, info={"speed_profile": "friction ellipse"})
+
+    return _cached(key, make)
+
+
+def profile_from(track: Track, source, line_of: Callable[[], RaceLine],
+                 centreline_of: Callable[[], np.ndarray]) -> tuple[np.ndarray, RaceLine | None]:
+    """(v_max per track sample in m/s, the race line it came from or None) for a viability
+    ``source``: "raceline" (``line_of()``), "centreline" (``centreline_of()``), a :class:`RaceLine`
+    (its speed mapped onto the track) or an array of speeds per track sample (m/s)."""
+    if isinstance(source, str):
+        if source == "centreline":
+            return np.asarray(centreline_of(), dtype=float), None
+        if source == "raceline":
+            line = line_of()
+            return line_speed_on_track(track, line), line
+        raise ParameterError("viability", f"must be one of {', '.join(VIABILITY_SOURCES)}, a RaceLine or "
+                                          f"an array of speeds per track sample, got {source!r}")
+    if isinstance(source, RaceLine):
+        return line_speed_on_track(track, source), source
+    v = np.asarray(source, dtype=float)
+    if v.shape != track.s_m.shape or not np.all(np.isfinite(v)) or np.any(v <= 0.0) or np.any(v > 150.0):
+        raise ParameterError("viability", f"an array must hold one speed in (0, 150] m/s per track sample "
+                                          f"({len(track.s_m)}), got shape {v.shape}")
+    return v.copy(), None
 
 
 def periodic_speed(track: Track, profile_mps: np.ndarray, s_m):
