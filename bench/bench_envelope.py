@@ -70,6 +70,7 @@ def numpy_reference_rate(n: int) -> float:
     """Rollouts per second of the same 9-DoF model run by numpy (bench/_numpy_reference.py)."""
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     import _numpy_reference
+
     from nearlimits.core import berline
     from nearlimits.core.envelope import draw_controls
 
@@ -94,8 +95,8 @@ def main() -> None:
     car = berline()
     rows = {}
     for dtype in ("float32", "float64"):
-        cold, _ = _timed(lambda: sample_envelope(car, 20.0, n_samples=args.n, seed=0, dtype=dtype))
-        warm, _ = _timed(lambda: sample_envelope(car, 20.0, n_samples=args.n, seed=1, dtype=dtype))
+        cold, _ = _timed(lambda dtype=dtype: sample_envelope(car, 20.0, n_samples=args.n, seed=0, dtype=dtype))
+        warm, _ = _timed(lambda dtype=dtype: sample_envelope(car, 20.0, n_samples=args.n, seed=1, dtype=dtype))
         rows[dtype] = {"cold_s": cold, "warm_s": warm, "compile_s": max(0.0, cold - warm), "rate": args.n / warm}
     sample_envelope(car, 20.0, n_samples=args.interactive, seed=0)
     inter, _ = _timed(lambda: sample_envelope(car, 20.0, n_samples=args.interactive, seed=1))
@@ -108,8 +109,12 @@ def main() -> None:
 
     stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"### {stamp}, {platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average {load:.1f} at the end")
-    print(f"`.venv/bin/python bench/bench_envelope.py --n {args.n} --interactive {args.interactive} --big {args.big} --baseline-n {args.baseline_n} --numpy-n {args.numpy_n}`")
+    machine = platform.processor() or platform.machine()
+    print(f"### {stamp}, {machine}, {os.cpu_count()} cores, load average {load:.1f} at the end")
+    print(
+        f"`.venv/bin/python bench/bench_envelope.py --n {args.n} --interactive {args.interactive} --big {args.big} "
+        f"--baseline-n {args.baseline_n} --numpy-n {args.numpy_n}`"
+    )
     print("(20 m/s, mu 1, v_y0 0, T = 0.1 s, dt = 1 ms, berline)\n")
     print("| measure | value |\n| --- | --- |")
     for dtype, r in rows.items():
@@ -117,13 +122,18 @@ def main() -> None:
         print(f"| {dtype} first call (compile + run) | {r['cold_s']:.2f} s (compile ~{r['compile_s']:.2f} s) |")
     print(f"| {args.interactive} samples float32, warm (interactive path) | {inter:.2f} s |")
     for m in memory:
-        print(f"| peak RSS, {m['n']} samples in a fresh process | {m['rss_mb']:.0f} MB ({m['s']:.1f} s incl. compile) |")
+        print(
+            f"| peak RSS, {m['n']} samples in a fresh process | {m['rss_mb']:.0f} MB ({m['s']:.1f} s incl. compile) |"
+        )
     ours = rows["float32"]["rate"]
     print(f"| numpy reference of the same model (batch of {args.numpy_n}) | {numpy_rate:.1f} rollouts/s |")
     print(f"| ratio, ours float32 / numpy reference | {ours / numpy_rate:.0f}x |")
     if mb is not None:
         ours = rows["float32"]["rate"]
-        print(f"| CommonRoad MB + Python RK4 ({args.baseline_n} rollouts) | {mb:.1f} rollouts/s; 10^5 would take {1e5 / mb / 60:.0f} min |")
+        print(
+            f"| CommonRoad MB + Python RK4 ({args.baseline_n} rollouts) | {mb:.1f} rollouts/s; "
+            f"10^5 would take {1e5 / mb / 60:.0f} min |"
+        )
         print(f"| ratio, ours float32 / CommonRoad MB | {ours / mb:.0f}x |")
     else:
         print("| CommonRoad MB | not installed (pip install commonroad-vehicle-models) |")

@@ -44,11 +44,15 @@ def main() -> None:
         while "full" not in panel.last_timings:
             time.sleep(0.01)
         rows.append((mu, panel.last_timings.get("coarse", float("nan")), panel.last_timings["full"]))
-        print(f"mu {mu:.2f}: coarse {rows[-1][1]:.2f} s, full {rows[-1][2]:.2f} s (after a {DEBOUNCE_S:.2f} s debounce)")
+        print(
+            f"mu {mu:.2f}: coarse {rows[-1][1]:.2f} s, full {rows[-1][2]:.2f} s (after a {DEBOUNCE_S:.2f} s debounce)"
+        )
     panel.close()
     server.stop()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; median coarse "
-          f"{np.median([r[1] for r in rows]):.2f} s, full {np.median([r[2] for r in rows]):.2f} s")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; median coarse "
+        f"{np.median([r[1] for r in rows]):.2f} s, full {np.median([r[2] for r in rows]):.2f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -43,11 +43,13 @@ def pct(values, q):
 
 async def concurrent(url, bodies, timeout_s):
     async with httpx.AsyncClient(base_url=url, timeout=timeout_s) as client:
+
         async def one(body):
             t0 = time.perf_counter()
             r = await client.post("/api/envelope", json=body)
             ok = r.status_code == 200 and len(r.json()["accelerations"]) == body["samples"]
             return time.perf_counter() - t0, ok, r.status_code, r.json()["summary"]["cached"] if ok else None
+
         return await asyncio.gather(*(one(b) for b in bodies))
 
 
@@ -61,6 +63,8 @@ def wait_idle(url, timeout_s):
     raise RuntimeError("the pool never went idle")
 
 
+# main() is one scripted scenario read top to bottom (start the server, load it, disconnect, fail a
+# job, stop it), each step recording its figures in `out`; splitting it would only pass `out` around.
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--requests", type=int, default=20)
@@ -73,16 +77,31 @@ def main() -> int:
     port = free_port()
     url = f"http://127.0.0.1:{port}"
     data_dir = tempfile.mkdtemp(prefix="nearlimits-load-")
-    env = {**os.environ, "NEARLIMITS_DATA_DIR": data_dir, "NEARLIMITS_ENABLE_DEBUG_ROUTES": "true",
-           "NEARLIMITS_CACHE_SIZE": str(2 * args.requests + 8), "PYTHONUNBUFFERED": "1"}
+    env = {
+        **os.environ,
+        "NEARLIMITS_DATA_DIR": data_dir,
+        "NEARLIMITS_ENABLE_DEBUG_ROUTES": "true",
+        "NEARLIMITS_CACHE_SIZE": str(2 * args.requests + 8),
+        "PYTHONUNBUFFERED": "1",
+    }
     exe = Path(sys.executable).with_name("nearlimits")
-    server = subprocess.Popen([str(exe), "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viewer",
-                               "--log-level", "warning"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    server = subprocess.Popen(
+        [str(exe), "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viewer", "--log-level", "warning"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     deadline = time.monotonic() + args.timeout_s
     signal.signal(signal.SIGALRM, lambda *_: (server.kill(), sys.exit("load test: timed out")))
     signal.alarm(int(args.timeout_s))
-    out: dict = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}",
-                 "requests": args.requests, "samples": args.samples, "vx": args.vx}
+    out: dict = {
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}",
+        "requests": args.requests,
+        "samples": args.samples,
+        "vx": args.vx,
+    }
     try:
         while time.monotonic() < deadline:
             try:
@@ -105,15 +124,27 @@ def main() -> int:
         res = asyncio.run(concurrent(url, bodies, args.timeout_s))
         wall = time.perf_counter() - t0
         lat = [x[0] for x in res]
-        out["computed"] = {"ok": sum(x[1] for x in res), "errors": sum(not x[1] for x in res), "wall_s": wall,
-                           "p50_s": statistics.median(lat), "p95_s": pct(lat, 95), "max_s": max(lat),
-                           "cached": sum(bool(x[3]) for x in res)}
+        out["computed"] = {
+            "ok": sum(x[1] for x in res),
+            "errors": sum(not x[1] for x in res),
+            "wall_s": wall,
+            "p50_s": statistics.median(lat),
+            "p95_s": pct(lat, 95),
+            "max_s": max(lat),
+            "cached": sum(bool(x[3]) for x in res),
+        }
         t0 = time.perf_counter()
         res = asyncio.run(concurrent(url, bodies, args.timeout_s))
         lat = [x[0] for x in res]
-        out["cached"] = {"ok": sum(x[1] for x in res), "errors": sum(not x[1] for x in res),
-                         "wall_s": time.perf_counter() - t0, "p50_s": statistics.median(lat), "p95_s": pct(lat, 95),
-                         "max_s": max(lat), "cached": sum(bool(x[3]) for x in res)}
+        out["cached"] = {
+            "ok": sum(x[1] for x in res),
+            "errors": sum(not x[1] for x in res),
+            "wall_s": time.perf_counter() - t0,
+            "p50_s": statistics.median(lat),
+            "p95_s": pct(lat, 95),
+            "max_s": max(lat),
+            "cached": sum(bool(x[3]) for x in res),
+        }
 
         # A client that gives up mid-computation: the work must stop, not run to the end.
         big = {"vx": args.vx, "samples": 200_000, "seed": 777, "include_points": False}
@@ -124,8 +155,12 @@ def main() -> int:
         except httpx.ReadTimeout:
             idle_s, h = wait_idle(url, 120)
             full = httpx.post(url + "/api/envelope", json=big, timeout=args.timeout_s).json()["summary"]
-            out["disconnect"] = {"idle_after_s": idle_s + 1.0, "active_after": h["active_requests"],
-                                 "full_request_compute_s": full["elapsed_s"], "was_cached": full["cached"]}
+            out["disconnect"] = {
+                "idle_after_s": idle_s + 1.0,
+                "active_after": h["active_requests"],
+                "full_request_compute_s": full["elapsed_s"],
+                "was_cached": full["cached"],
+            }
 
         # A job that raises.
         job = httpx.post(url + "/api/jobs/debug/fail").json()
@@ -133,9 +168,12 @@ def main() -> int:
         status = httpx.get(url + job["url"]).json()
         after = httpx.post(url + "/api/envelope", json={**body, "seed": 4242}, timeout=args.timeout_s)
         listed = {j["id"]: j["status"] for j in httpx.get(url + "/api/jobs").json()}
-        out["failing_job"] = {"status": status["status"], "error": status["error"],
-                              "listed_by_api_jobs": listed.get(job["id"]),
-                              "server_still_serves": after.status_code == 200}
+        out["failing_job"] = {
+            "status": status["status"],
+            "error": status["error"],
+            "listed_by_api_jobs": listed.get(job["id"]),
+            "server_still_serves": after.status_code == 200,
+        }
     finally:
         server.send_signal(signal.SIGINT)
         try:
@@ -147,12 +185,19 @@ def main() -> int:
         signal.alarm(0)
     print(json.dumps(out, indent=1))
     c, k = out["computed"], out["cached"]
-    print(f"\n| {out['date']} | {out['machine']} | {args.requests} x {args.samples} samples | "
-          f"computed: p50 {c['p50_s']:.2f} s, p95 {c['p95_s']:.2f} s, {c['errors']} errors | "
-          f"cached: p50 {k['p50_s'] * 1000:.0f} ms, p95 {k['p95_s'] * 1000:.0f} ms |")
+    print(
+        f"\n| {out['date']} | {out['machine']} | {args.requests} x {args.samples} samples | "
+        f"computed: p50 {c['p50_s']:.2f} s, p95 {c['p95_s']:.2f} s, {c['errors']} errors | "
+        f"cached: p50 {k['p50_s'] * 1000:.0f} ms, p95 {k['p95_s'] * 1000:.0f} ms |"
+    )
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
-    bad = c["errors"] or k["errors"] or out["failing_job"]["status"] != "failed" or not out["failing_job"]["server_still_serves"]
+    bad = (
+        c["errors"]
+        or k["errors"]
+        or out["failing_job"]["status"] != "failed"
+        or not out["failing_job"]["server_still_serves"]
+    )
     return 1 if bad else 0
 
 

@@ -30,12 +30,22 @@ log = logging.getLogger("nearlimits.server")
 
 def runtime_for(settings: Settings, **functions) -> Runtime:
     """The Runtime the settings describe (``functions``: stand-in sampler / closed_loop / fitter)."""
-    limits = Limits(max_samples=settings.max_samples, json_max_samples=settings.json_max_samples,
-                    max_laps=settings.max_laps, max_horizon_s=settings.max_horizon_s,
-                    max_upload_bytes=settings.max_upload_bytes)
-    return Runtime.create(Path(settings.data_dir), limits=limits, workers=settings.worker_count,
-                          max_pending_jobs=settings.max_pending_jobs, max_kept_jobs=settings.max_kept_jobs,
-                          cache_size=settings.cache_size, **functions)
+    limits = Limits(
+        max_samples=settings.max_samples,
+        json_max_samples=settings.json_max_samples,
+        max_laps=settings.max_laps,
+        max_horizon_s=settings.max_horizon_s,
+        max_upload_bytes=settings.max_upload_bytes,
+    )
+    return Runtime.create(
+        Path(settings.data_dir),
+        limits=limits,
+        workers=settings.worker_count,
+        max_pending_jobs=settings.max_pending_jobs,
+        max_kept_jobs=settings.max_kept_jobs,
+        cache_size=settings.cache_size,
+        **functions,
+    )
 
 
 def _static_dir() -> Path:
@@ -61,11 +71,15 @@ def create_app(settings: Settings | None = None, runtime: Runtime | None = None)
     app = FastAPI(
         title="nearlimits",
         version=__version__,
-        description=("Feasible-acceleration envelopes of a 9-DoF car model, the paper's convex approximation, "
-                     "circuits and closed-loop MPC runs (Altche, Polack & de La Fortelle, IEEE IV 2017). "
-                     "SI units, radians; request fields are named like the CLI flags."),
+        description=(
+            "Feasible-acceleration envelopes of a 9-DoF car model, the paper's convex approximation, "
+            "circuits and closed-loop MPC runs (Altche, Polack & de La Fortelle, IEEE IV 2017). "
+            "SI units, radians; request fields are named like the CLI flags."
+        ),
         lifespan=lifespan,
-        responses={422: {"model": schemas.ErrorResponse, "description": "A field out of its bound (the field is named)"}},
+        responses={
+            422: {"model": schemas.ErrorResponse, "description": "A field out of its bound (the field is named)"}
+        },
     )
     app.state.settings = settings
     app.state.runtime = runtime

@@ -8,7 +8,6 @@ anything else is a bug: logged, and a short 500.
 from __future__ import annotations
 
 import logging
-from typing import Optional
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -25,16 +24,16 @@ log = logging.getLogger("nearlimits.server")
 class ApiError(Exception):
     """An HTTP error with the API's error shape."""
 
-    def __init__(self, status: int, field: Optional[str], message: str):
+    def __init__(self, status: int, field: str | None, message: str):
         self.status, self.field, self.message = status, field, message
         super().__init__(message)
 
 
-def error_response(status: int, field: Optional[str], message: str, headers: dict | None = None) -> JSONResponse:
+def error_response(status: int, field: str | None, message: str, headers: dict | None = None) -> JSONResponse:
     return JSONResponse({"detail": [{"field": field, "message": message}]}, status_code=status, headers=headers)
 
 
-def _field_of(loc: tuple) -> Optional[str]:
+def _field_of(loc: tuple) -> str | None:
     parts = [str(p) for p in loc if p not in ("body", "query", "path", "header", "form", "cookie")]
     return ".".join(parts) or (str(loc[0]) if loc else None)
 

@@ -8,7 +8,7 @@ tighten these hard limits. Units: SI, radians; the unit is in each field's name 
 
 from __future__ import annotations
 
-from typing import Any, Literal, Optional, Union
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
@@ -26,10 +26,7 @@ MAX_OBSTACLES = 50
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
 
-VehicleSpec = Union[
-    str,
-    dict[str, Any],
-]
+VehicleSpec = str | dict[str, Any]
 """A preset name ("berline") or a vehicle object with VehicleParams fields (missing ones: berline)."""
 
 
@@ -39,7 +36,7 @@ class _Request(BaseModel):
 
 # ---------------------------------------------------------------- errors, health
 class ErrorItem(BaseModel):
-    field: Optional[str] = Field(None, description="Offending field (dotted path), or null when not field-specific.")
+    field: str | None = Field(None, description="Offending field (dotted path), or null when not field-specific.")
     message: str = Field(..., description="What is wrong and the allowed range.")
 
 
@@ -54,9 +51,14 @@ class Health(BaseModel):
     jobs_queued: int
     jobs_running: int
     viewer: bool = Field(..., description="Whether the viser 3D views are served at /viewer/.")
-    capabilities: dict[str, bool] = Field(..., description="Features of this build (envelope, tracks, drive, fitting): "
-                                                           "all true; kept for clients that read it.")
-    limits: dict[str, float] = Field(..., description="This server's bounds (max_samples, max_laps, max_horizon_s, ...).")
+    capabilities: dict[str, bool] = Field(
+        ...,
+        description="Features of this build (envelope, tracks, drive, fitting): "
+        "all true; kept for clients that read it.",
+    )
+    limits: dict[str, float] = Field(
+        ..., description="This server's bounds (max_samples, max_laps, max_horizon_s, ...)."
+    )
 
 
 # ---------------------------------------------------------------- vehicles
@@ -87,7 +89,9 @@ class EnvelopeRequest(_Request):
     vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
     horizon_s: float = Field(0.1, ge=0.01, le=MAX_HORIZON_S, description="Constant-control horizon T, s.")
     precision: Literal["float32", "float64"] = Field("float32", description="Floating-point precision of the rollouts.")
-    include_points: bool = Field(True, description="Return the accelerations (JSON up to the server's json_max_samples).")
+    include_points: bool = Field(
+        True, description="Return the accelerations (JSON up to the server's json_max_samples)."
+    )
 
     @field_validator("vy")
     @classmethod
@@ -123,8 +127,9 @@ class EnvelopeResponse(BaseModel):
     horizon_s: float
     summary: EnvelopeSummary
     hull: Hull
-    accelerations: Optional[list[list[float]]] = Field(
-        None, description="(n, 3) a_X m/s^2, a_Y m/s^2, a_psi rad/s^2; null when include_points is false.")
+    accelerations: list[list[float]] | None = Field(
+        None, description="(n, 3) a_X m/s^2, a_Y m/s^2, a_psi rad/s^2; null when include_points is false."
+    )
     units: dict[str, str]
 
 
@@ -137,15 +142,19 @@ class Approximation(BaseModel):
     beta: float = Field(..., gt=0.0, le=100.0, description="Ellipse semi-axis along a_Y, m/s^2.")
     A: list[list[float]] = Field(..., min_length=1, max_length=64, description="Polytope rows over (a_X, a_Y, a_psi).")
     b: list[float] = Field(..., min_length=1, max_length=64, description="Polytope right-hand sides (positive).")
-    ax_min: list[float] = Field(..., min_length=1, max_length=6, description="a_X^min(v) coefficients, lowest order first.")
-    ax_max: list[float] = Field(..., min_length=1, max_length=6, description="a_X^max(v) coefficients, lowest order first.")
+    ax_min: list[float] = Field(
+        ..., min_length=1, max_length=6, description="a_X^min(v) coefficients, lowest order first."
+    )
+    ax_max: list[float] = Field(
+        ..., min_length=1, max_length=6, description="a_X^max(v) coefficients, lowest order first."
+    )
     v_range_mps: list[float] = Field([5.0, 40.0], min_length=2, max_length=2, description="Fitted speed range, m/s.")
     mu: float = Field(1.0, ge=0.05, le=2.0)
     source: str = Field("custom", max_length=200)
 
 
 class QualityRequest(_Request):
-    approximation: Optional[Approximation] = Field(None, description="Approximation to assess (null: the paper's).")
+    approximation: Approximation | None = Field(None, description="Approximation to assess (null: the paper's).")
     vx: float = Field(20.0, ge=0.5, le=100.0, description="Initial longitudinal speed v_x0, m/s.")
     vy: float = Field(0.0, ge=-50.0, le=50.0, description="Initial lateral speed v_y0, m/s (|vy| <= vx).")
     mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient.")
@@ -192,7 +201,7 @@ class TrackSummary(BaseModel):
     id: str
     name: str
     source: Literal["shipped", "uploaded"]
-    length_m: Optional[float] = Field(None, description="Centreline length, m (null when tracks support is missing).")
+    length_m: float | None = Field(None, description="Centreline length, m (null when tracks support is missing).")
 
 
 class TrackDetail(BaseModel):
@@ -222,17 +231,20 @@ class CompareRequest(_Request):
     track: str = Field("spielberg", pattern=TRACK_ID_PATTERN, description="Track id from GET /api/tracks.")
     laps: int = Field(1, ge=1, le=MAX_LAPS, description="Laps to drive.")
     obstacles: list[Obstacle] = Field([], max_length=MAX_OBSTACLES)
-    approximation: Optional[Approximation] = Field(None, description="Constraints of the 2DI planner (null: the paper's).")
+    approximation: Approximation | None = Field(None, description="Constraints of the 2DI planner (null: the paper's).")
     vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
     replan_hz: float = Field(10.0, ge=1.0, le=50.0, description="Replanning rate, Hz.")
-    max_time_s: Optional[float] = Field(None, gt=0.0, le=3600.0, description="Stop the simulation after this time, s.")
-    distance_m: Optional[float] = Field(None, gt=0.0, le=100_000.0,
-                                        description="Drive this many metres from the start line instead of whole laps.")
+    max_time_s: float | None = Field(None, gt=0.0, le=3600.0, description="Stop the simulation after this time, s.")
+    distance_m: float | None = Field(
+        None, gt=0.0, le=100_000.0, description="Drive this many metres from the start line instead of whole laps."
+    )
     mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient of the plant.")
 
 
 class DriveRequest(CompareRequest):
-    planner: Literal["2di", "kinematic"] = Field("2di", description="2di: the paper's double integrator; kinematic: bicycle.")
+    planner: Literal["2di", "kinematic"] = Field(
+        "2di", description="2di: the paper's double integrator; kinematic: bicycle."
+    )
 
 
 JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -251,11 +263,11 @@ class JobStatus(BaseModel):
     status: JobState
     progress: float = Field(..., ge=0.0, le=1.0)
     created_at: float = Field(..., description="Unix time, s.")
-    started_at: Optional[float] = None
-    finished_at: Optional[float] = None
-    elapsed_s: Optional[float] = None
-    error: Optional[str] = None
-    result: Optional[Any] = None
+    started_at: float | None = None
+    finished_at: float | None = None
+    elapsed_s: float | None = None
+    error: str | None = None
+    result: Any | None = None
 
 
 class JobSummary(BaseModel):

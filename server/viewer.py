@@ -113,7 +113,11 @@ def attach_viewer(app, runtime: Runtime, settings=None) -> ViewerHandle:
     async def viewer_page(request: Request):
         # The page is 0.8 MB: send it gzipped (0.25 MB) to clients that accept it.
         if "gzip" in request.headers.get("accept-encoding", ""):
-            return Response(content=page_gz, media_type="text/html; charset=utf-8", headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"})
+            return Response(
+                content=page_gz,
+                media_type="text/html; charset=utf-8",
+                headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"},
+            )
         return Response(content=page, media_type="text/html; charset=utf-8", headers={"Vary": "Accept-Encoding"})
 
     @app.websocket("/viewer")
@@ -136,7 +140,7 @@ async def relay_websocket(ws, upstream_host: str, upstream_port: int) -> None:
             open_timeout=10,
             ping_interval=None,
         )
-    except (OSError, asyncio.TimeoutError, WebSocketException) as exc:
+    except (TimeoutError, OSError, WebSocketException) as exc:
         log.warning("viewer relay: cannot reach viser on port %d: %s", upstream_port, exc)
         # Accept, then close with 1011 (server error) and a reason the browser console shows;
         # refusing the handshake would only say 403.

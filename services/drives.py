@@ -9,7 +9,8 @@ viewer and the ``drive`` / ``compare`` commands.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from nearlimits.core import VehicleParams
 from nearlimits.core.approximation import ConvexApproximation

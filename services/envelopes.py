@@ -12,7 +12,8 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -46,17 +47,17 @@ class EnvelopeQuery:
     precision: str = "float32"
     first_sample: int = 0
 
-    def chunk(self, k: int, size: int) -> "EnvelopeQuery":
+    def chunk(self, k: int, size: int) -> EnvelopeQuery:
         """Chunk k of ``size`` samples of this query (the last one may be shorter)."""
         start = k * size
         return dataclasses.replace(self, first_sample=self.first_sample + start,
                                    n_samples=min(size, self.n_samples - start))
 
-    def prefix(self, n_samples: int) -> "EnvelopeQuery":
+    def prefix(self, n_samples: int) -> EnvelopeQuery:
         """The first ``n_samples`` of this query."""
         return dataclasses.replace(self, n_samples=n_samples)
 
-    def same_condition(self, other: "EnvelopeQuery") -> bool:
+    def same_condition(self, other: EnvelopeQuery) -> bool:
         """Same vehicle, seed stream, horizon and precision (v_x, v_y, mu and n may differ)."""
         return (self.vehicle == other.vehicle and self.seed == other.seed and self.horizon_s == other.horizon_s
                 and self.precision == other.precision and self.first_sample == other.first_sample)

@@ -18,9 +18,10 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
+from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, Awaitable, Callable, Optional
+from typing import Any
 
 from nearlimits.core import NearLimitsError
 from nearlimits.storage import write_json
@@ -72,9 +73,9 @@ class Job:
     context: WorkContext
     status: str = "queued"
     created_at: float = dataclasses.field(default_factory=time.time)
-    started_at: Optional[float] = None
-    finished_at: Optional[float] = None
-    error: Optional[str] = None
+    started_at: float | None = None
+    finished_at: float | None = None
+    error: str | None = None
     result: Any = None
 
     @property

@@ -9,8 +9,9 @@ through the API shows in the viewer, and both answer an envelope query from one 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Awaitable, Callable, Hashable
 from pathlib import Path
-from typing import Any, Awaitable, Callable, Hashable
+from typing import Any
 
 from nearlimits.core import ParameterError
 from nearlimits.core.closed_loop import drive as closed_loop_drive
@@ -68,7 +69,7 @@ class Runtime:
     def create(cls, data_dir: Path | str | None = None, *, limits: Limits | None = None, workers: int = 2,
                max_pending_jobs: int = 16, max_kept_jobs: int = 200, cache_size: int = 32,
                sampler: Sampler = sample_envelope, closed_loop: Callable[..., Any] = closed_loop_drive,
-               fitter: Callable[..., Any] = fit_approximation) -> "Runtime":
+               fitter: Callable[..., Any] = fit_approximation) -> Runtime:
         """A runtime keeping uploads in ``data_dir/tracks`` and job results in ``data_dir/jobs``
         (None: nothing on disk, no uploads)."""
         root = Path(data_dir) if data_dir is not None else None

@@ -13,8 +13,8 @@ import os
 import re
 import threading
 import uuid
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from nearlimits.core import NearLimitsError
 from nearlimits.core.track import Track, parse_tum_csv

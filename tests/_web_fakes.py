@@ -49,13 +49,31 @@ def circle_replay(radius_m=50.0, speed_mps=15.0, duration_s=20.0, dt_s=0.05, pla
     for t0 in np.arange(0.0, duration_s, 0.5):
         tt = t0 + np.linspace(0.0, 3.0, 16)
         a = w * tt + phase_rad
-        plans.append({"t0_s": float(t0), "X": list(radius_m * np.sin(a)), "Y": list(radius_m * (1 - np.cos(a))), "vx": [speed_mps] * 16})
+        plans.append(
+            {
+                "t0_s": float(t0),
+                "X": list(radius_m * np.sin(a)),
+                "Y": list(radius_m * (1 - np.cos(a))),
+                "vx": [speed_mps] * 16,
+            }
+        )
     n = len(t)
     return {
-        "t_s": list(t), "X": list(X), "Y": list(Y), "psi": list(ang), "vx": [speed_mps] * n, "vy": [0.0] * n,
-        "yaw_rate": [w] * n, "roll": [0.0] * n, "steer_rad": [0.05] * n, "torque_front_nm": [100.0] * n,
-        "torque_rear_nm": [0.0] * n, "plans": plans,
-        "obstacles": [{"X": 0.0, "Y": 2 * radius_m, "radius_m": 1.5}], "track": None, "planner": planner,
+        "t_s": list(t),
+        "X": list(X),
+        "Y": list(Y),
+        "psi": list(ang),
+        "vx": [speed_mps] * n,
+        "vy": [0.0] * n,
+        "yaw_rate": [w] * n,
+        "roll": [0.0] * n,
+        "steer_rad": [0.05] * n,
+        "torque_front_nm": [100.0] * n,
+        "torque_rear_nm": [0.0] * n,
+        "plans": plans,
+        "obstacles": [{"X": 0.0, "Y": 2 * radius_m, "radius_m": 1.5}],
+        "track": None,
+        "planner": planner,
     }
 
 
@@ -69,5 +87,9 @@ class CircleTrack:
         cx, cy = np.sin(a), 1.0 - np.cos(a)
         self.x_m = radius_m * cx
         self.y_m = radius_m * cy
-        self.left_edge = np.column_stack([(radius_m - half_width_m) * np.sin(a), radius_m - (radius_m - half_width_m) * np.cos(a)])
-        self.right_edge = np.column_stack([(radius_m + half_width_m) * np.sin(a), radius_m - (radius_m + half_width_m) * np.cos(a)])
+        self.left_edge = np.column_stack(
+            [(radius_m - half_width_m) * np.sin(a), radius_m - (radius_m - half_width_m) * np.cos(a)]
+        )
+        self.right_edge = np.column_stack(
+            [(radius_m + half_width_m) * np.sin(a), radius_m - (radius_m + half_width_m) * np.cos(a)]
+        )

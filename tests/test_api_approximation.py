@@ -5,11 +5,10 @@ from __future__ import annotations
 import time
 
 import pytest
+from _api_client import SMALL, field_errors, make_app
 from fastapi.testclient import TestClient
 
 from nearlimits.core.approximation import paper_approximation
-
-from _api_client import SMALL, field_errors, make_app
 
 QUALITY = {"vx": 20.0, "samples": SMALL, "seed": 0}
 

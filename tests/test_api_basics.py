@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from _api_client import field_errors, make_app
 from fastapi import APIRouter
 from fastapi.testclient import TestClient
 
 from nearlimits.core import GRAVITY_MPS2, berline
-
-from _api_client import field_errors, make_app
 
 
 @pytest.fixture(scope="module")

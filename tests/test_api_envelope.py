@@ -7,11 +7,10 @@ import json
 
 import numpy as np
 import pytest
+from _api_client import SMALL, field_errors, make_app
 from fastapi.testclient import TestClient
 
 from nearlimits.core import GRAVITY_MPS2, berline
-
-from _api_client import SMALL, field_errors, make_app
 
 BASE = {"vx": 20.0, "samples": SMALL, "seed": 3}
 
@@ -38,7 +37,9 @@ def test_cloud_obeys_the_cars_limits(cloud):
     # From zero side-slip only the front axle builds lateral force within 0.1 s: well below mu g.
     assert np.abs(a[:, 1]).max() < 0.8 * GRAVITY_MPS2
     # Braking combined with steering reaches beyond the front brakes alone, but not past ~1.1 g.
-    assert -1.1 * GRAVITY_MPS2 < a[:, 0].min() < -2 * abs(car.torque_front_min_nm) / car.wheel_radius_m / car.mass_kg * 0.9
+    assert (
+        -1.1 * GRAVITY_MPS2 < a[:, 0].min() < -2 * abs(car.torque_front_min_nm) / car.wheel_radius_m / car.mass_kg * 0.9
+    )
 
 
 def test_summary_and_hull_describe_the_same_points(cloud):
@@ -95,20 +96,23 @@ def test_npz_response_holds_the_same_points(client, cloud, how):
     assert z["controls"].shape == (SMALL, 3) and z["hull_faces"].shape[1] == 3
 
 
-@pytest.mark.parametrize("body, field, words", [
-    ({"vx": 20.0, "samples": 10**6}, "samples", "200000"),
-    ({"vx": 20.0, "samples": 30_000}, "samples", "20000"),          # this server's NEARLIMITS_MAX_SAMPLES
-    ({"vx": 20.0, "samples": 6_000}, "samples", "format=npz"),      # beyond json_max_samples (5000 here)
-    ({"vx": 20.0, "vy": 25.0}, "vy", "<= vx"),
-    ({"vx": 0.1}, "vx", "0.5"),
-    ({"vx": 20.0, "mu": 3.0}, "mu", "1.5"),
-    ({"vx": 20.0, "horizon_s": 2.0}, "horizon_s", "0.5"),
-    ({"samples": 100}, "vx", "required"),
-    ({"vx": 20.0, "speed": 3}, "speed", "not permitted"),
-    ({"vx": 20.0, "samples": SMALL, "vehicle": "tractor"}, "vehicle", "unknown preset"),
-    ({"vx": 20.0, "samples": SMALL, "vehicle": {"mass_kg": 1e9}}, "vehicle.mass_kg", "50000"),
-    ({"vx": "fast"}, "vx", "number"),
-])
+@pytest.mark.parametrize(
+    "body, field, words",
+    [
+        ({"vx": 20.0, "samples": 10**6}, "samples", "200000"),
+        ({"vx": 20.0, "samples": 30_000}, "samples", "20000"),  # this server's NEARLIMITS_MAX_SAMPLES
+        ({"vx": 20.0, "samples": 6_000}, "samples", "format=npz"),  # beyond json_max_samples (5000 here)
+        ({"vx": 20.0, "vy": 25.0}, "vy", "<= vx"),
+        ({"vx": 0.1}, "vx", "0.5"),
+        ({"vx": 20.0, "mu": 3.0}, "mu", "1.5"),
+        ({"vx": 20.0, "horizon_s": 2.0}, "horizon_s", "0.5"),
+        ({"samples": 100}, "vx", "required"),
+        ({"vx": 20.0, "speed": 3}, "speed", "not permitted"),
+        ({"vx": 20.0, "samples": SMALL, "vehicle": "tractor"}, "vehicle", "unknown preset"),
+        ({"vx": 20.0, "samples": SMALL, "vehicle": {"mass_kg": 1e9}}, "vehicle.mass_kg", "50000"),
+        ({"vx": "fast"}, "vx", "number"),
+    ],
+)
 def test_bad_input_is_422_naming_field_and_bound(client, body, field, words):
     r = client.post("/api/envelope", json=body)
     assert r.status_code == 422, r.text

@@ -6,9 +6,8 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-
 from _api_client import field_errors, make_app
+from fastapi.testclient import TestClient
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +73,7 @@ def test_queue_is_bounded(client):
         assert all(r.status_code == 202 for r in jobs)
         r = client.post("/api/jobs/debug/sleep?seconds=30")
         assert r.status_code == 429 and "limit 4" in field_errors(r)[None]
-        assert client.get("/api/health").json()["jobs_queued"] == 2   # two workers
+        assert client.get("/api/health").json()["jobs_queued"] == 2  # two workers
     finally:
         for j in jobs:
             client.delete(j.json()["url"])
@@ -87,16 +86,19 @@ def test_unknown_job_ids(client, path, status):
     assert client.delete(path).status_code == status
 
 
-@pytest.mark.parametrize("body, status, field", [
-    ({"laps": 3}, 422, "laps"),                       # this server's max_laps is 2
-    ({"laps": 11}, 422, "laps"),                      # the schema's hard bound
-    ({"planner": "rrt"}, 422, "planner"),
-    ({"track": "../etc"}, 422, "track"),
-    ({"track": "nowhere"}, 404, "track"),
-    ({"obstacles": [{"s_m": 10.0, "radius_m": -1.0}]}, 422, "obstacles.0.radius_m"),
-    ({"vehicle": {"lf_m": 0.0}}, 422, "vehicle.lf_m"),
-    ({"approximation": {"alpha": 1.0}}, 422, "approximation.beta"),
-])
+@pytest.mark.parametrize(
+    "body, status, field",
+    [
+        ({"laps": 3}, 422, "laps"),  # this server's max_laps is 2
+        ({"laps": 11}, 422, "laps"),  # the schema's hard bound
+        ({"planner": "rrt"}, 422, "planner"),
+        ({"track": "../etc"}, 422, "track"),
+        ({"track": "nowhere"}, 404, "track"),
+        ({"obstacles": [{"s_m": 10.0, "radius_m": -1.0}]}, 422, "obstacles.0.radius_m"),
+        ({"vehicle": {"lf_m": 0.0}}, 422, "vehicle.lf_m"),
+        ({"approximation": {"alpha": 1.0}}, 422, "approximation.beta"),
+    ],
+)
 def test_drive_request_bounds(client, body, status, field):
     r = client.post("/api/jobs/drive", json=body)
     assert r.status_code == status, r.text
@@ -104,7 +106,9 @@ def test_drive_request_bounds(client, body, status, field):
 
 
 def test_drive_job_runs_the_closed_loop_and_returns_metrics_and_replay(client, tmp_path_factory):
-    r = client.post("/api/jobs/drive", json={"track": "spielberg", "planner": "2di", "distance_m": 20.0, "max_time_s": 3.0})
+    r = client.post(
+        "/api/jobs/drive", json={"track": "spielberg", "planner": "2di", "distance_m": 20.0, "max_time_s": 3.0}
+    )
     assert r.status_code == 202, r.text
     s = wait_done(client, r.json()["url"], timeout_s=300)
     assert s["status"] == "succeeded", s["error"]
@@ -123,7 +127,10 @@ def test_jobs_are_listed_with_kind_status_and_progress(client):
     try:
         listed = {j["id"]: j for j in client.get("/api/jobs").json()}
         assert listed[done["id"]]["status"] == "succeeded" and listed[done["id"]]["progress"] == 1.0
-        assert listed[running["id"]]["kind"] == "debug-sleep" and listed[running["id"]]["status"] in ("queued", "running")
+        assert listed[running["id"]]["kind"] == "debug-sleep" and listed[running["id"]]["status"] in (
+            "queued",
+            "running",
+        )
         assert set(listed[done["id"]]) == {"id", "kind", "status", "progress", "created_at"}
     finally:
         client.delete(running["url"])

@@ -6,10 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-
 from _api_client import field_errors, make_app
-
+from fastapi.testclient import TestClient
 
 
 def circle_csv(radius_m=100.0, n=200, w_right=5.0, w_left=4.0) -> str:

@@ -59,9 +59,9 @@ def served():
         pytest.skip(f"{CHROMIUM} missing (run scripts/install-browser.sh)")
     pytest.importorskip("playwright.sync_api", reason="playwright not installed (pip install -e '.[test]')")
     import uvicorn
+    from _web_fakes import CircleTrack, circle_replay, fake_sampler
     from fastapi import FastAPI
 
-    from _web_fakes import CircleTrack, circle_replay, fake_sampler
     from nearlimits.server.viewer import attach_viewer
     from nearlimits.services import Runtime
 
@@ -81,10 +81,12 @@ def served():
         handle = attach_viewer(app, runtime, Settings())
         # Compile the sampler on a neighbouring condition first, so the picture's status line
         # shows the time of an uncached answer, not of JIT compilation.
-        runtime.envelopes.progressive(EnvelopeQuery(preset("berline"), 20.0, 0.0, 0.95, 2 * COARSE_SAMPLES),
-                                      COARSE_SAMPLES)
-        inputs = DriveInputs(runtime.tracks.resolve(None), max_time_s=20.0,
-                             obstacles=(Obstacle(s_m=180.0, n_m=0.5, radius_m=1.0),))
+        runtime.envelopes.progressive(
+            EnvelopeQuery(preset("berline"), 20.0, 0.0, 0.95, 2 * COARSE_SAMPLES), COARSE_SAMPLES
+        )
+        inputs = DriveInputs(
+            runtime.tracks.resolve(None), max_time_s=20.0, obstacles=(Obstacle(s_m=180.0, n_m=0.5, radius_m=1.0),)
+        )
         job = runtime.submit_compare(inputs)  # its replays reach the viewer through the registry
         while job.status in ("queued", "running"):
             time.sleep(0.5)
@@ -93,10 +95,15 @@ def served():
         track = CircleTrack()
         handle = attach_viewer(app, Runtime.create(sampler=fake_sampler), Settings())
         handle.add_replay("2DI (synthetic circle)", circle_replay(planner="2di"), track)
-        handle.add_replay("kinematic (synthetic circle)", circle_replay(planner="kinematic", speed_mps=13.0, phase_rad=-0.2),
-                          track)
+        handle.add_replay(
+            "kinematic (synthetic circle)", circle_replay(planner="kinematic", speed_mps=13.0, phase_rad=-0.2), track
+        )
     port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", ws="websockets-sansio" if _has_sansio() else "auto"))
+    server = uvicorn.Server(
+        uvicorn.Config(
+            app, host="127.0.0.1", port=port, log_level="warning", ws="websockets-sansio" if _has_sansio() else "auto"
+        )
+    )
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 20
@@ -126,7 +133,11 @@ def page(served):
     with sync_playwright() as pw:
         # A fresh profile per run (Playwright takes it as user_data_dir, not as a flag).
         context = pw.chromium.launch_persistent_context(
-            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS, viewport={"width": 1280, "height": 800}
+            profile,
+            executable_path=CHROMIUM,
+            headless=True,
+            args=CHROMIUM_ARGS,
+            viewport={"width": 1280, "height": 800},
         )
         pg = context.pages[0] if context.pages else context.new_page()
         # Each test may run alone (pytest -n 2 spreads them over workers): open the viewer here.
@@ -186,7 +197,11 @@ def test_viewer_page_is_served_with_viser_subprotocol_relay(served, page):
     mu_slider = sliders.nth(2)  # v_x, v_y, mu, samples (the circuit folder is hidden)
     mu_slider.focus()
     mu_slider.press("Home")
-    _wait(lambda: env.updates >= updates + 2 and env._current is not None and abs(env._current.query.mu - 0.2) < 1e-9, WAIT_S, "the redraw at mu = 0.2")
+    _wait(
+        lambda: env.updates >= updates + 2 and env._current is not None and abs(env._current.query.mu - 0.2) < 1e-9,
+        WAIT_S,
+        "the redraw at mu = 0.2",
+    )
     page.wait_for_timeout(1500)
     after = page.screenshot()
 

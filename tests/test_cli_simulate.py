@@ -15,7 +15,9 @@ def simulate(*args):
 
 def test_simulate_writes_the_trajectory(tmp_path):
     out = tmp_path / "run.json"
-    proc = simulate("--vx", "20", "--tf", "-1500", "--tr", "-1500", "--steer", "3", "--duration", "0.5", "--out", str(out))
+    proc = simulate(
+        "--vx", "20", "--tf", "-1500", "--tr", "-1500", "--steer", "3", "--duration", "0.5", "--out", str(out)
+    )
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     for key in ("t", "X", "Y", "psi", "vx", "vy", "yaw_rate", "roll", "pitch"):

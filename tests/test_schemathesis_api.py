@@ -13,13 +13,12 @@ import tempfile
 import numpy as np
 import pytest
 import schemathesis
+from _api_client import make_app
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import not_a_server_error
 
 from nearlimits.core.approximation import paper_approximation
 from nearlimits.core.envelope import check_condition
-
-from _api_client import make_app
 
 
 class _FakeSamples:

@@ -14,7 +14,6 @@ from pathlib import Path
 import httpx
 import pytest
 import uvicorn
-
 from _api_client import make_app
 
 
@@ -53,8 +52,13 @@ def test_client_that_disconnects_leaves_no_work_running(base_url):
     # A vehicle no other test uses, so the request must compile its own sampler (seconds, whatever
     # ran before in this process) and then sample 6 batches; the client gives up after 1 s and
     # closes the connection, and the work stops at its next batch instead of finishing.
-    body = {"vx": 20.0, "samples": 24576, "seed": 11, "include_points": False,
-            "vehicle": {"name": "disconnect-test", "mass_kg": 1777.0}}
+    body = {
+        "vx": 20.0,
+        "samples": 24576,
+        "seed": 11,
+        "include_points": False,
+        "vehicle": {"name": "disconnect-test", "mass_kg": 1777.0},
+    }
     with pytest.raises(httpx.ReadTimeout):
         httpx.post(base_url + "/api/envelope", json=body, timeout=httpx.Timeout(5.0, read=1.0))
     deadline = time.monotonic() + 90
@@ -75,8 +79,13 @@ def test_serve_command_prints_urls_and_stops_on_ctrl_c(tmp_path):
     port = free_port()
     env = {**os.environ, "NEARLIMITS_DATA_DIR": str(tmp_path), "PYTHONUNBUFFERED": "1"}
     exe = Path(sys.executable).with_name("nearlimits")
-    proc = subprocess.Popen([str(exe), "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viewer",
-                             "--log-level", "warning"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    proc = subprocess.Popen(
+        [str(exe), "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viewer", "--log-level", "warning"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
     try:
         deadline = time.monotonic() + 60
         ok = False
@@ -104,7 +113,9 @@ def test_serve_refuses_a_taken_port_in_one_line():
         s.listen()
         port = s.getsockname()[1]
         exe = Path(sys.executable).with_name("nearlimits")
-        r = subprocess.run([str(exe), "serve", "--port", str(port), "--no-viewer"], capture_output=True, text=True, timeout=60)
+        r = subprocess.run(
+            [str(exe), "serve", "--port", str(port), "--no-viewer"], capture_output=True, text=True, timeout=60
+        )
     assert r.returncode == 2 and f"{port} is already in use" in r.stderr
 
 

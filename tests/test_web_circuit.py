@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 import pytest
-
 from _web_fakes import CircleTrack, circle_replay
+
 from nearlimits.core import ParameterError
 from nearlimits.web import _scene
 from nearlimits.web.circuit_view import CircuitPanel

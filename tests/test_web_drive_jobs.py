@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-
 from _api_client import make_app
 from _web_fakes import circle_replay
+from fastapi.testclient import TestClient
+
 from nearlimits.storage import data_path
 from nearlimits.web.circuit_view import CircuitPanel
 from nearlimits.web.replays import ReplayStore
@@ -95,7 +95,9 @@ def test_drive_button_is_a_job_the_api_lists_and_its_replay_is_shown(served, vis
         listed = _listed(client)[job.id]
         assert listed["kind"] == "drive" and listed["progress"] == 0.5
         # The queue holds one unfinished job on this server: a second click gets the API's 429 message.
-        assert panel.drive() is None and "jobs:" in panel.drive_status.content and "limit 1" in panel.drive_status.content
+        assert (
+            panel.drive() is None and "jobs:" in panel.drive_status.content and "limit 1" in panel.drive_status.content
+        )
         assert client.post("/api/jobs/drive", json={"distance_m": 50.0}).status_code == 429
         fake.release.set()
         assert _wait(lambda: client.get(f"/api/jobs/{job.id}").json()["status"] == "succeeded")

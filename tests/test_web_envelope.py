@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 import pytest
-
 from _web_fakes import fake_sampler
+
 from nearlimits.core import berline
 from nearlimits.core.approximation import paper_approximation
 from nearlimits.services import EnvelopeQuery, Envelopes, ResultCache
@@ -190,8 +190,9 @@ def test_panel_answers_coarse_then_full_off_the_callback_thread(viser_server):
         threads.append((threading.current_thread().name, k["n_samples"], k["first_sample"]))
         return fake_sampler(*a, **k)
 
-    panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500,
-                          root="/test_env_a")
+    panel = EnvelopePanel(
+        viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500, root="/test_env_a"
+    )
     try:
         assert _wait(lambda: "full" in panel.last_timings)
         # 20,000 samples as 40 chunks of the coarse size: one compiled shape, nothing sampled twice.
@@ -214,8 +215,9 @@ def test_slider_storm_is_debounced_to_the_last_value(viser_server):
         seen.append((k["mu"], k["n_samples"]))
         return fake_sampler(*a, **k)
 
-    panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500,
-                          root="/test_env_b")
+    panel = EnvelopePanel(
+        viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500, root="/test_env_b"
+    )
     try:
         assert _wait(lambda: "full" in panel.last_timings)
         seen.clear()
@@ -223,7 +225,13 @@ def test_slider_storm_is_debounced_to_the_last_value(viser_server):
             panel.mu.value = float(round(mu, 2))
             panel.request()
             time.sleep(0.005)
-        assert _wait(lambda: panel._current is not None and abs(panel._current.query.mu - 0.3) < 1e-9 and panel._current.query.n_samples == 20_000)
+        assert _wait(
+            lambda: (
+                panel._current is not None
+                and abs(panel._current.query.mu - 0.3) < 1e-9
+                and panel._current.query.n_samples == 20_000
+            )
+        )
         assert {m for m, _ in seen} == {0.3}
     finally:
         panel.close()
@@ -237,7 +245,9 @@ def test_two_panels_keep_their_own_state(viser_server):
     try:
         a.vx.value = 35.0
         a.request()
-        assert _wait(lambda: a._current is not None and a._current.query.vx_mps == 35.0 and a._current.query.n_samples == 20_000)
+        assert _wait(
+            lambda: a._current is not None and a._current.query.vx_mps == 35.0 and a._current.query.n_samples == 20_000
+        )
         assert _wait(lambda: b._current is not None and b._current.query.n_samples == 20_000)
         assert b._current.query.vx_mps == 20.0 and b.vx.value == 20.0
     finally:

@@ -9,9 +9,9 @@ Real physics (the 9-DoF sampler), 6,000 samples so that a chunk straddles a cont
 from __future__ import annotations
 
 import numpy as np
+from _api_client import make_app
 from fastapi.testclient import TestClient
 
-from _api_client import make_app
 from nearlimits.core import preset
 from nearlimits.services import COARSE_SAMPLES, EnvelopeQuery
 

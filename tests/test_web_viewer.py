@@ -7,16 +7,15 @@ Cost: about 5 s.
 from __future__ import annotations
 
 import asyncio
-import gzip
 import socket
 import threading
 import time
 
 import httpx
 import pytest
+from _web_fakes import fake_sampler
 from fastapi import WebSocket
 
-from _web_fakes import fake_sampler
 from nearlimits.services import Runtime
 
 
@@ -72,8 +71,8 @@ def test_viewer_page_is_vipers_self_contained_client(served):
 
 def test_websocket_relay_speaks_vipers_subprotocol(served):
     base, handle = served
-    import websockets
     import viser
+    import websockets
 
     proto = f"viser-v{viser.__version__}"
 

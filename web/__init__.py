@@ -6,20 +6,26 @@ handed in; web never imports nearlimits.server. ``ViewerApp`` runs the viser ser
 """
 
 from .circuit_view import CircuitPanel, CircuitScene
-from .envelope_view import (
-    COLOR_MODES,
-    EnvelopePanel,
-    EnvelopeScene,
-    approximation_halfspaces,
-    approximation_mesh,
-    point_colors,
-    projection_image,
-)
+from .envelope_geometry import approximation_halfspaces, approximation_mesh, projection_image
+from .envelope_view import COLOR_MODES, EnvelopePanel, EnvelopeScene, point_colors
 from .replays import ReplayData, ReplayStore, speed_trail, track_surface, yaw_quaternion
 from .viewer_app import VIEWS, ViewerApp
 
 __all__ = [
-    "CircuitPanel", "CircuitScene", "ReplayData", "ReplayStore", "speed_trail", "track_surface", "yaw_quaternion",
-    "COLOR_MODES", "EnvelopePanel", "EnvelopeScene", "approximation_halfspaces", "approximation_mesh", "point_colors",
-    "projection_image", "VIEWS", "ViewerApp",
+    "CircuitPanel",
+    "CircuitScene",
+    "ReplayData",
+    "ReplayStore",
+    "speed_trail",
+    "track_surface",
+    "yaw_quaternion",
+    "COLOR_MODES",
+    "EnvelopePanel",
+    "EnvelopeScene",
+    "approximation_halfspaces",
+    "approximation_mesh",
+    "point_colors",
+    "projection_image",
+    "VIEWS",
+    "ViewerApp",
 ]

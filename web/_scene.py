@@ -98,7 +98,9 @@ def mesh_edges(faces: np.ndarray) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
-def add_axes(scene, root: str, extent: float, scale: float, labels: tuple[str, str, str], ticks: tuple[float, ...] = ()) -> None:
+def add_axes(
+    scene, root: str, extent: float, scale: float, labels: tuple[str, str, str], ticks: tuple[float, ...] = ()
+) -> None:
     """Three labelled axis lines through the origin, each from -extent to +extent (data units).
 
     ``scale`` maps data units to scene units; labels name the quantity and its unit.

@@ -14,21 +14,15 @@ import math
 import threading
 import time
 from contextlib import nullcontext as _nullcontext
-from typing import Any
 
 import numpy as np
 
 from nearlimits.core import NearLimitsError
 from nearlimits.services import DriveInputs, Job, QueueFull, Runtime
 
-from .replays import ReplayData, ReplayStore, polyline_segments, speed_trail, track_surface, yaw_quaternion
+from .circuit_scene import CAR_COLORS, CAR_HEIGHT_M, CircuitScene
+from .replays import ReplayData, ReplayStore, polyline_segments, speed_trail, yaw_quaternion
 
-CAR_LENGTH_M = 4.7
-"""Body length drawn for the car, m (a sedan; the model itself has no body length)."""
-CAR_WIDTH_M = 1.8
-CAR_HEIGHT_M = 1.4
-CAR_COLORS = ((40, 110, 230), (240, 120, 30))
-"""Car A (blue) and car B (orange)."""
 PLAYBACK_HZ = 30.0
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 NONE = "(none)"
@@ -43,59 +37,10 @@ def track_choices(runtime: Runtime | None) -> dict[str, str]:
     """Dropdown label -> track id of every shipped and uploaded circuit of the runtime's store."""
     if runtime is None:
         return {}
-    return {(name if source == "shipped" else f"{name} (uploaded, {tid})"): tid
-            for tid, name, source, _ in runtime.tracks.entries()}
-
-
-class CircuitScene:
-    """Scene nodes of the circuit view under one root."""
-
-    def __init__(self, scene, root: str = "/circuit", visible: bool = True):
-        self.scene = scene
-        self.root = root
-        self.frame = scene.add_frame(root, show_axes=False, visible=visible)
-        self.track_name: Any = object()
-        self.cars: list[Any] = []
-        self.labels: list[Any] = []
-        self.extras: list[Any] = []
-        self.dynamic: dict[str, Any] = {}
-        """Trail and horizon nodes, replaced as the replay plays (by name)."""
-        self.extent = (0.0, 0.0, 100.0)
-
-    def draw_track(self, track, replays: list[ReplayData]) -> None:
-        r = self.root
-        if track is not None:
-            v, f = track_surface(track)
-            self.scene.add_mesh_simple(f"{r}/track/surface", vertices=v.astype(np.float32), faces=f, color=(70, 72, 78), side="double", cast_shadow=False, receive_shadow=False)
-            for name, edge, color in (("left", track.left_edge, (235, 235, 235)), ("right", track.right_edge, (220, 60, 60))):
-                self.scene.add_line_segments(f"{r}/track/{name}", points=polyline_segments(np.asarray(edge), 0.03, True), colors=color, thickness=2.0, thickness_units="screen")
-            centre = np.column_stack([track.x_m, track.y_m])
-            self.scene.add_line_segments(f"{r}/track/centre", points=polyline_segments(centre, 0.02, True)[::2], colors=(150, 150, 150), thickness=1.0, thickness_units="screen")
-            xy = np.vstack([track.left_edge, track.right_edge])
-        else:
-            xy = np.vstack([np.column_stack([rp.x_m, rp.y_m]) for rp in replays]) if replays else np.zeros((1, 2))
-            self.scene.add_grid(f"{r}/track/grid", width=float(np.ptp(xy[:, 0]) + 40), height=float(np.ptp(xy[:, 1]) + 40), position=(float(xy[:, 0].mean()), float(xy[:, 1].mean()), 0.0))
-        lo, hi = xy.min(axis=0), xy.max(axis=0)
-        self.extent = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2), float(max(hi - lo)))
-
-    def draw_replays(self, replays: list[ReplayData]) -> None:
-        r = self.root
-        for h in self.cars + self.extras + list(self.dynamic.values()):
-            h.remove()
-        self.dynamic = {}
-        self.cars, self.labels, self.extras = [], [], []
-        for k, rp in enumerate(replays):
-            color = CAR_COLORS[k % 2]
-            car = self.scene.add_box(f"{r}/car{k}", color=color, dimensions=(CAR_LENGTH_M, CAR_WIDTH_M, CAR_HEIGHT_M), position=(rp.x_m[0], rp.y_m[0], CAR_HEIGHT_M / 2))
-            # The cabin: a smaller box on top makes the body read as a car and shows the heading.
-            self.scene.add_box(f"{r}/car{k}/cabin", color=(200, 220, 240), dimensions=(CAR_LENGTH_M * 0.45, CAR_WIDTH_M * 0.85, CAR_HEIGHT_M * 0.5), position=(-0.3, 0.0, CAR_HEIGHT_M * 0.55))
-            label = self.scene.add_label(f"{r}/car{k}/label", rp.name, position=(0.0, 0.0, 3.0))
-            self.cars.append(car)
-            self.labels.append(label)
-            for j, (ox, oy, orad) in enumerate(rp.obstacles):
-                # viser turns its cylinder so the axis is local z: it stands upright on the track.
-                self.extras.append(self.scene.add_cylinder(f"{r}/obstacles{k}/{j}", radius=orad, height=1.5, color=(230, 200, 40), position=(ox, oy, 0.75)))
-
+    return {
+        (name if source == "shipped" else f"{name} (uploaded, {tid})"): tid
+        for tid, name, source, _ in runtime.tracks.entries()
+    }
 
 
 class CircuitPanel:
@@ -105,8 +50,16 @@ class CircuitPanel:
     list (shipped and uploaded circuits); without one the panel only plays the store's replays.
     """
 
-    def __init__(self, gui, scene, store: ReplayStore, visible: bool = True, root: str = "/circuit", container=None,
-                 runtime: Runtime | None = None):
+    def __init__(
+        self,
+        gui,
+        scene,
+        store: ReplayStore,
+        visible: bool = True,
+        root: str = "/circuit",
+        container=None,
+        runtime: Runtime | None = None,
+    ):
         self.store = store
         self.runtime = runtime
         self.container = container
@@ -151,15 +104,18 @@ class CircuitPanel:
         axes = ({"label": "t [s]"}, {"label": "-"})
         with self._context():
             self.replay_a = gui.add_dropdown("Replay", options=opts, initial_value=opts[0])
-            self.replay_b = gui.add_dropdown("Side by side with", options=(NONE,) + names,
-                                             initial_value=names[1] if len(names) > 1 else NONE)
+            self.replay_b = gui.add_dropdown(
+                "Side by side with", options=(NONE,) + names, initial_value=names[1] if len(names) > 1 else NONE
+            )
             self.play = gui.add_checkbox("Playing", initial_value=True)
             self.speed = gui.add_dropdown("Playback speed", options=SPEEDS, initial_value="1x")
             self.time = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.05, initial_value=0.0)
             self.follow = gui.add_checkbox("Follow car", initial_value=True)
             self.info = gui.add_markdown("")
             self.plot_speed = gui.add_uplot(blank, axes, title="speed v_x [m/s]", aspect=1.6, scales=_PLAIN_X)
-            self.plot_ay = gui.add_uplot(blank, axes, title="lateral acceleration a_y [m/s²]", aspect=1.6, scales=_PLAIN_X)
+            self.plot_ay = gui.add_uplot(
+                blank, axes, title="lateral acceleration a_y [m/s²]", aspect=1.6, scales=_PLAIN_X
+            )
             self.track = gui.add_dropdown("Track", options=tuple(tracks), initial_value=first_track)
             self.planner = gui.add_dropdown("Planner", options=tuple(PLANNER_CHOICES), initial_value="both")
             self.drive_time = gui.add_slider("Simulated time [s]", min=5.0, max=120.0, step=5.0, initial_value=20.0)
@@ -193,8 +149,10 @@ class CircuitPanel:
         """Stop the clock, cancel this tab's drive job and stop following the stores."""
         self._closed = True
         self.cancel_drive()
-        for listeners, cb in ((self.store.listeners, self._store_changed),
-                              (self.runtime.tracks.listeners if self.runtime else [], self._tracks_changed)):
+        for listeners, cb in (
+            (self.store.listeners, self._store_changed),
+            (self.runtime.tracks.listeners if self.runtime else [], self._tracks_changed),
+        ):
             try:
                 listeners.remove(cb)
             except ValueError:
@@ -253,15 +211,21 @@ class CircuitPanel:
         speeds = [np.interp(t, rp.t_s - rp.t_s[0], rp.vx_mps) for rp in replays]
         ays = [np.interp(t, rp.t_s - rp.t_s[0], rp.ay_mps2) for rp in replays]
         colors = ["#2f6ee6", "#f0781e"]
-        series = ({"label": "t [s]"},) + tuple({"label": rp.name[:24], "stroke": colors[k % 2], "width": 1.5} for k, rp in enumerate(replays))
+        series = ({"label": "t [s]"},) + tuple(
+            {"label": rp.name[:24], "stroke": colors[k % 2], "width": 1.5} for k, rp in enumerate(replays)
+        )
         # Series count changes with the number of replays, so the charts are rebuilt in place
         # (same folder, same order); elements added from this thread need the folder's context.
         orders = (self.plot_speed.order, self.plot_ay.order)
         self.plot_speed.remove()
         self.plot_ay.remove()
         with self._context():
-            self.plot_speed = self.gui.add_uplot((t, *speeds), series, title="speed v_x [m/s]", aspect=1.6, order=orders[0], scales=_PLAIN_X)
-            self.plot_ay = self.gui.add_uplot((t, *ays), series, title="lateral acceleration a_y [m/s²]", aspect=1.6, order=orders[1], scales=_PLAIN_X)
+            self.plot_speed = self.gui.add_uplot(
+                (t, *speeds), series, title="speed v_x [m/s]", aspect=1.6, order=orders[0], scales=_PLAIN_X
+            )
+            self.plot_ay = self.gui.add_uplot(
+                (t, *ays), series, title="lateral acceleration a_y [m/s²]", aspect=1.6, order=orders[1], scales=_PLAIN_X
+            )
 
     def _set_slider(self, t: float) -> None:
         self._slider_value = round(t / 0.05) * 0.05
@@ -299,7 +263,9 @@ class CircuitPanel:
         self.progress.value = 0.0
         self.progress.visible = True
         self.drive_status.content = f"Drive job {job.id[:8]} queued ({job.kind}, {', '.join(planners)})"
-        self._drive_thread = threading.Thread(target=self._follow, args=(job,), name="nearlimits-drive-job", daemon=True)
+        self._drive_thread = threading.Thread(
+            target=self._follow, args=(job,), name="nearlimits-drive-job", daemon=True
+        )
         self._drive_thread.start()
         return job
 
@@ -369,18 +335,32 @@ class CircuitPanel:
                 car.position = (x, y, CAR_HEIGHT_M / 2)
                 car.wxyz = yaw_quaternion(psi)
             i = rp.index(t)
-            texts.append(f"**{rp.name}**: t = {t - rp.t_s[0]:.1f} s, v_x = {vx:.1f} m/s, a_y = {rp.ay_mps2[i]:+.1f} m/s²")
+            texts.append(
+                f"**{rp.name}**: t = {t - rp.t_s[0]:.1f} s, v_x = {vx:.1f} m/s, a_y = {rp.ay_mps2[i]:+.1f} m/s²"
+            )
             if refresh_trail:
                 trail = speed_trail(rp, t, vmax)
                 if trail is not None:
-                    self.view.dynamic[f"trail{k}"] = self.scene.add_line_segments(f"{self.root}/trail{k}", points=trail[0], colors=trail[1], thickness=3.0, thickness_units="screen")
+                    self.view.dynamic[f"trail{k}"] = self.scene.add_line_segments(
+                        f"{self.root}/trail{k}",
+                        points=trail[0],
+                        colors=trail[1],
+                        thickness=3.0,
+                        thickness_units="screen",
+                    )
             p = rp.plan_index(t)
             if p is not None and (force or p != self._plan_shown[k]):
                 self._plan_shown[k] = p
                 _, px, py, _pv = rp.plans[p]
                 if len(px) >= 2:
                     pts = np.column_stack([px, py]).astype(float)
-                    self.view.dynamic[f"plan{k}"] = self.scene.add_line_segments(f"{self.root}/plan{k}", points=polyline_segments(pts, 0.3, False), colors=CAR_COLORS[k % 2], thickness=4.0, thickness_units="screen")
+                    self.view.dynamic[f"plan{k}"] = self.scene.add_line_segments(
+                        f"{self.root}/plan{k}",
+                        points=polyline_segments(pts, 0.3, False),
+                        colors=CAR_COLORS[k % 2],
+                        thickness=4.0,
+                        thickness_units="screen",
+                    )
         if refresh_trail:
             self._last_trail = now
             texts.append(f"Trail colour: speed, purple 0 … yellow {vmax:.0f} m/s. Thick line: the plan in force.")

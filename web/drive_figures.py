@@ -6,8 +6,8 @@ Drawing only: the inputs are the metrics dicts written by ``nearlimits drive`` /
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import matplotlib
 
@@ -19,7 +19,6 @@ _COLOURS = {"2di": "#d62728", "kinematic": "#1f77b4"}
 _LABELS = {"2di": "proposed (constrained double integrator)", "kinematic": "kinematic bicycle"}
 
 
-
 def _save(fig, path: str | Path) -> Path:
     """Write a figure as PNG (creating the folder) and free it."""
     fig.tight_layout()
@@ -28,6 +27,7 @@ def _save(fig, path: str | Path) -> Path:
     fig.savefig(p)
     plt.close(fig)
     return p
+
 
 def speed_figure(runs: Mapping[str, Mapping], path: str | Path, title: str = "") -> Path:
     """Fig. 8: plant speed against distance for each planner, with the 1 g curve speed sqrt(g/|kappa|).
@@ -64,8 +64,9 @@ def speed_figure(runs: Mapping[str, Mapping], path: str | Path, title: str = "")
     return _save(fig, path)
 
 
-def compute_time_figure(runs: Mapping[str, Mapping], path: str | Path, deadline_ms: float = 100.0,
-                        title: str = "") -> Path:
+def compute_time_figure(
+    runs: Mapping[str, Mapping], path: str | Path, deadline_ms: float = 100.0, title: str = ""
+) -> Path:
     """Fig. 9: compute time of every replan (with obstacles) against time, deadline as a line.
 
     ``runs`` maps a planner name to its metrics dict (``compute_time`` with t_s, compute_ms,
@@ -80,7 +81,13 @@ def compute_time_figure(runs: Mapping[str, Mapping], path: str | Path, deadline_
         if c.size:
             top = max(top, float(c.max()))
         colour = _COLOURS.get(name, None)
-        ax.plot(t, c, color=colour, lw=0.9, label=f"{_LABELS.get(name, name)} (median {np.median(c) if c.size else 0:.1f} ms)")
+        ax.plot(
+            t,
+            c,
+            color=colour,
+            lw=0.9,
+            label=f"{_LABELS.get(name, name)} (median {np.median(c) if c.size else 0:.1f} ms)",
+        )
         if np.any(~ok):
             ax.plot(t[~ok], c[~ok], "x", color=colour, ms=5, label=f"{name}: solver failure")
     ax.axhline(deadline_ms, color="k", lw=1.0, ls="--", label=f"deadline ({deadline_ms:g} ms)")
@@ -97,8 +104,9 @@ def table1_markdown(rows: Sequence[Mapping]) -> str:
     """Table I as Markdown from rows of {planner, obstacles, metrics}; the paper's values beside."""
     paper = {"2di": ("59.8", "0.25", "0.70"), "kinematic": ("57.8", "0.16", "0.95")}
     lines = [
-        "| model | obstacles | mean comp. time (ms) | median / p95 / max (ms) | missed deadlines | RMS lat. error (m) "
-        "| max lat. error (m) | lap/segment time (s) | max a_y (g) | violations | collisions | paper: time / RMS / max |",
+        "| model | obstacles | mean comp. time (ms) | median / p95 / max (ms) | missed deadlines "
+        "| RMS lat. error (m) | max lat. error (m) | lap/segment time (s) | max a_y (g) | violations | collisions "
+        "| paper: time / RMS / max |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
@@ -110,8 +118,9 @@ def table1_markdown(rows: Sequence[Mapping]) -> str:
             f"| {_LABELS.get(r['planner'], r['planner'])} | {'yes' if r['obstacles'] else 'no'} | {st['mean']:.1f} | "
             f"{st['median']:.1f} / {st['p95']:.1f} / {st['max']:.1f} | {m['missed_deadlines']} / {m['replans']} | "
             f"{m['rms_lateral_error_m']:.3f} | {m['max_lateral_error_m']:.3f} | "
-            f"{'%.2f' % t if t is not None else 'not completed'} | {m['max_lateral_accel_g']:.2f} | "
-            f"{m['track_violations']} | {m['collisions']} | {p[0]} ms / {p[1]} m / {p[2]} m |")
+            f"{f'{t:.2f}' if t is not None else 'not completed'} | {m['max_lateral_accel_g']:.2f} | "
+            f"{m['track_violations']} | {m['collisions']} | {p[0]} ms / {p[1]} m / {p[2]} m |"
+        )
     return "\n".join(lines) + "\n"
 
 

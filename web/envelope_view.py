@@ -13,20 +13,18 @@ the API, and chunks of the same seed's stream, so the cloud is the API's for the
 
 from __future__ import annotations
 
-import io
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
-from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from nearlimits.core import preset
 from nearlimits.core.approximation import paper_approximation
 from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, EnvelopeResult, Envelopes
 
 from . import _scene
+from .envelope_geometry import approximation_mesh, projection_image
 
 SCENE_SCALE = 0.1
 """Scene units per m/s^2 (and per rad/s^2 along a_psi)."""
@@ -34,72 +32,6 @@ DEBOUNCE_S = 0.12
 """Quiet time after the last slider event before sampling starts, s."""
 COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw acceleration")
 """What the point colours show."""
-APSI_BOX_RADPS2 = 40.0
-"""|a_psi| bound added to the approximation's half-spaces so the drawn solid is closed even for an
-approximation without a_psi rows, rad/s^2 (far outside the paper's polytope, |a_psi| < 10)."""
-
-# --------------------------------------------------------------------------------------------
-# Pure geometry and colouring (tested without a browser)
-
-
-def approximation_halfspaces(approx, vx_mps: float, n_ellipse: int = 72) -> np.ndarray:
-    """Half-spaces [n | c] with n . (a_X, a_Y, a_psi) + c <= 0 describing the approximation at v_x.
-
-    The ellipse cylinder becomes the n_ellipse chords of an inscribed polygon (never larger than
-    the true set); the a_X bounds are evaluated at vx_mps; the polytope rows are used as they are.
-    """
-    theta = np.linspace(0.0, 2.0 * np.pi, n_ellipse, endpoint=False)
-    px = approx.alpha_mps2 * np.cos(theta)
-    py = approx.beta_mps2 * np.sin(theta)
-    qx, qy = np.roll(px, -1), np.roll(py, -1)
-    nx, ny = qy - py, -(qx - px)  # outward normal of each chord (counter-clockwise polygon)
-    c = -(nx * px + ny * py)
-    rows = [np.column_stack([nx, ny, np.zeros_like(nx), c])]
-    rows.append(np.array([[-1.0, 0.0, 0.0, float(approx.ax_min(vx_mps))], [1.0, 0.0, 0.0, -float(approx.ax_max(vx_mps))]]))
-    A = np.asarray(approx.A, dtype=float)
-    rows.append(np.column_stack([A, -np.asarray(approx.b, dtype=float)]))
-    rows.append(np.array([[0.0, 0.0, 1.0, -APSI_BOX_RADPS2], [0.0, 0.0, -1.0, -APSI_BOX_RADPS2]]))
-    hs = np.concatenate(rows)
-    norms = np.linalg.norm(hs[:, :3], axis=1)
-    return hs / norms[:, None]
-
-
-def approximation_mesh(approx, vx_mps: float, n_ellipse: int = 72) -> tuple[np.ndarray, np.ndarray] | None:
-    """Surface (vertices (k,3), faces (m,3)) of the convex approximation at v_x, or None if empty.
-
-    Built by intersecting the half-spaces (scipy's HalfspaceIntersection, from the Chebyshev
-    centre, the point deepest inside) and taking the hull of the corners.
-    """
-    hs = approximation_halfspaces(approx, vx_mps, n_ellipse)
-    normals, offsets = hs[:, :3], hs[:, 3]
-    # max r  s.t.  n_i . x + r |n_i| <= -c_i  (|n_i| = 1 after normalisation)
-    res = linprog(
-        c=[0.0, 0.0, 0.0, -1.0],
-        A_ub=np.column_stack([normals, np.ones(len(hs))]),
-        b_ub=-offsets,
-        bounds=[(None, None)] * 3 + [(0.0, None)],
-        method="highs",
-    )
-    if not res.success or res.x[3] <= 1e-6:
-        return None
-    inner = res.x[:3]
-    corners = HalfspaceIntersection(hs, inner).intersections
-    hull = ConvexHull(corners)
-    used = np.unique(hull.simplices)
-    remap = np.full(len(corners), -1)
-    remap[used] = np.arange(len(used))
-    vertices = corners[used]
-    return vertices, _scene.outward_faces(vertices, remap[hull.simplices])
-
-
-def shadow_polygon(points_2d: np.ndarray) -> np.ndarray:
-    """Closed convex outline (k+1, 2) of 2D points: a convex solid's projection is this outline."""
-    p = np.asarray(points_2d, dtype=float)
-    h = ConvexHull(p)
-    ring = p[h.vertices]
-    return np.vstack([ring, ring[:1]])
-
-
 def point_colors(samples, mode: str) -> tuple[np.ndarray, str]:
     """uint8 RGB per sample and a legend line (quantity, unit, range) for the chosen mode."""
     accel = np.asarray(samples.accel, dtype=float)
@@ -111,71 +43,23 @@ def point_colors(samples, mode: str) -> tuple[np.ndarray, str]:
     if mode == "front torque":
         t = controls[:, 0]
         lo, hi = _scene.symmetric_range(t)
-        return _scene.colormap(t, lo, hi, "coolwarm"), f"front torque T_f per wheel, N m: blue {lo:.0f} (braking) … red {hi:+.0f}"
+        return _scene.colormap(
+            t, lo, hi, "coolwarm"
+        ), f"front torque T_f per wheel, N m: blue {lo:.0f} (braking) … red {hi:+.0f}"
     if mode == "rear torque":
         t = controls[:, 1]
-        return _scene.colormap(t, None, None, "viridis"), f"rear torque T_r per wheel, N m: purple {t.min():.0f} … yellow {t.max():.0f}"
+        return _scene.colormap(
+            t, None, None, "viridis"
+        ), f"rear torque T_r per wheel, N m: purple {t.min():.0f} … yellow {t.max():.0f}"
     if mode == "density":
         d = _scene.local_density(accel)
-        return _scene.colormap(np.log1p(d), None, None, "viridis"), f"local density (log points per cell): purple sparse … yellow {d.max():.0f} per cell"
+        return _scene.colormap(
+            np.log1p(d), None, None, "viridis"
+        ), f"local density (log points per cell): purple sparse … yellow {d.max():.0f} per cell"
     if mode == "yaw acceleration":
         lo, hi = _scene.symmetric_range(accel[:, 2])
         return _scene.colormap(accel[:, 2], lo, hi, "coolwarm"), f"a_ψ, rad/s²: blue {lo:.1f} … red {hi:+.1f}"
     raise ValueError(f"unknown colour mode {mode!r}; choose from {COLOR_MODES}")
-
-
-PROJECTIONS = (
-    (0, 1, "a_X [m/s²]", "a_Y [m/s²]"),
-    (1, 2, "a_Y [m/s²]", "a_ψ [rad/s²]"),
-    (0, 2, "a_X [m/s²]", "a_ψ [rad/s²]"),
-)
-
-
-def _raster(x: np.ndarray, y: np.ndarray, rgb: np.ndarray, extent: tuple[float, float, float, float], size: int = 220) -> np.ndarray:
-    """Paint each point's colour into a size x size white image (one pixel per point).
-
-    Rasterising in numpy instead of a matplotlib scatter keeps a 10^5-point panel under 10 ms.
-    """
-    x0, x1, y0, y1 = extent
-    img = np.full((size, size, 3), 255, np.uint8)
-    i = np.clip(((y1 - y) / (y1 - y0) * (size - 1)).astype(int), 0, size - 1)
-    j = np.clip(((x - x0) / (x1 - x0) * (size - 1)).astype(int), 0, size - 1)
-    img[i, j] = rgb
-    return img
-
-
-def projection_image(accel: np.ndarray, colors: np.ndarray, approx_vertices: np.ndarray | None, title: str = "") -> np.ndarray:
-    """The three 2D projections as one RGB image (matplotlib Agg), with the approximation's outline."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(3.3, 7.6), dpi=100)
-    axes = fig.subplots(3, 1)
-    for ax, (i, j, xl, yl) in zip(axes, PROJECTIONS):
-        ring = None
-        if approx_vertices is not None and len(approx_vertices) >= 3:
-            ring = shadow_polygon(approx_vertices[:, [i, j]])
-        both_x = accel[:, i] if ring is None else np.concatenate([accel[:, i], ring[:, 0]])
-        both_y = accel[:, j] if ring is None else np.concatenate([accel[:, j], ring[:, 1]])
-        pad_x = 0.05 * (np.ptp(both_x) or 1.0)
-        pad_y = 0.05 * (np.ptp(both_y) or 1.0)
-        extent = (both_x.min() - pad_x, both_x.max() + pad_x, both_y.min() - pad_y, both_y.max() + pad_y)
-        ax.imshow(_raster(accel[:, i], accel[:, j], colors, extent), extent=extent, aspect="auto", interpolation="nearest")
-        if ring is not None:
-            ax.plot(ring[:, 0], ring[:, 1], color="black", lw=1.0)
-        ax.set_xlabel(xl, fontsize=8, labelpad=1)
-        ax.set_ylabel(yl, fontsize=8, labelpad=1)
-        ax.tick_params(labelsize=7)
-        ax.grid(alpha=0.3)
-    if title:
-        axes[0].set_title(title, fontsize=8)
-    fig.subplots_adjust(left=0.2, right=0.97, top=0.96, bottom=0.06, hspace=0.35)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="raw", dpi=100)
-    w, h = fig.canvas.get_width_height()
-    return np.frombuffer(buf.getvalue(), dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
 
 
 # --------------------------------------------------------------------------------------------
@@ -189,7 +73,14 @@ class EnvelopeScene:
         self.scene = scene
         self.root = root
         self.frame = scene.add_frame(root, show_axes=False)
-        _scene.add_axes(scene, f"{root}/axes", 12.0, SCENE_SCALE, ("a_X [m/s²]", "a_Y [m/s²]", "a_ψ [rad/s²]"), ticks=(-10.0, -5.0, 5.0, 10.0))
+        _scene.add_axes(
+            scene,
+            f"{root}/axes",
+            12.0,
+            SCENE_SCALE,
+            ("a_X [m/s²]", "a_Y [m/s²]", "a_ψ [rad/s²]"),
+            ticks=(-10.0, -5.0, 5.0, 10.0),
+        )
         self.cloud = None
         self.hull = None
         self.hull_wire = None
@@ -198,26 +89,61 @@ class EnvelopeScene:
     def set_visible(self, visible: bool) -> None:
         self.frame.visible = visible
 
-    def draw(self, accel: np.ndarray, colors: np.ndarray, hull_v, hull_f, approx_mesh, show_hull: bool, show_approx: bool, point_size: float) -> None:
+    def draw(
+        self,
+        accel: np.ndarray,
+        colors: np.ndarray,
+        hull_v,
+        hull_f,
+        approx_mesh,
+        show_hull: bool,
+        show_approx: bool,
+        point_size: float,
+    ) -> None:
         s = SCENE_SCALE
         self.cloud = self.scene.add_point_cloud(
-            f"{self.root}/cloud", points=(accel * s).astype(np.float32), colors=colors, point_size=point_size, point_shape="circle"
+            f"{self.root}/cloud",
+            points=(accel * s).astype(np.float32),
+            colors=colors,
+            point_size=point_size,
+            point_shape="circle",
         )
         if hull_v is not None and len(hull_f):
             edges = _scene.mesh_edges(hull_f)
             seg = (hull_v[edges] * s).astype(np.float32)
             self.hull_wire = self.scene.add_line_segments(
-                f"{self.root}/hull_wire", points=seg, colors=(90, 90, 90), thickness=1.0, thickness_units="screen", visible=show_hull
+                f"{self.root}/hull_wire",
+                points=seg,
+                colors=(90, 90, 90),
+                thickness=1.0,
+                thickness_units="screen",
+                visible=show_hull,
             )
             self.hull = self.scene.add_mesh_simple(
-                f"{self.root}/hull", vertices=(hull_v * s).astype(np.float32), faces=np.asarray(hull_f, np.uint32), color=(160, 160, 170),
-                opacity=0.12, side="double", flat_shading=True, cast_shadow=False, receive_shadow=False, visible=show_hull,
+                f"{self.root}/hull",
+                vertices=(hull_v * s).astype(np.float32),
+                faces=np.asarray(hull_f, np.uint32),
+                color=(160, 160, 170),
+                opacity=0.12,
+                side="double",
+                flat_shading=True,
+                cast_shadow=False,
+                receive_shadow=False,
+                visible=show_hull,
             )
         if approx_mesh is not None:
             v, f = approx_mesh
             self.approx = self.scene.add_mesh_simple(
-                f"{self.root}/approximation", vertices=(v * s).astype(np.float32), faces=f, color=(255, 150, 40),
-                opacity=0.28, side="double", flat_shading=True, cast_shadow=False, receive_shadow=False, visible=show_approx,
+                f"{self.root}/approximation",
+                vertices=(v * s).astype(np.float32),
+                faces=f,
+                color=(255, 150, 40),
+                opacity=0.28,
+                side="double",
+                flat_shading=True,
+                cast_shadow=False,
+                receive_shadow=False,
+                visible=show_approx,
             )
         elif self.approx is not None:
             self.approx.visible = False
@@ -226,8 +152,16 @@ class EnvelopeScene:
 class EnvelopePanel:
     """One tab's envelope controls, worker thread and scene."""
 
-    def __init__(self, gui, scene, envelopes: Envelopes, vehicles: tuple[str, ...] = ("berline",), approximation=None,
-                 coarse_samples: int = COARSE_SAMPLES, root: str = "/envelope"):
+    def __init__(
+        self,
+        gui,
+        scene,
+        envelopes: Envelopes,
+        vehicles: tuple[str, ...] = ("berline",),
+        approximation=None,
+        coarse_samples: int = COARSE_SAMPLES,
+        root: str = "/envelope",
+    ):
         self.envelopes = envelopes
         self.approximation = approximation or paper_approximation()
         self.coarse_samples = coarse_samples
@@ -238,7 +172,9 @@ class EnvelopePanel:
         self.vy = gui.add_slider("v_y [m/s]", min=-4.0, max=4.0, step=0.1, initial_value=0.0)
         self.mu = gui.add_slider("μ (friction)", min=0.2, max=1.2, step=0.05, initial_value=1.0)
         # Steps of the chunk size: every chunk has the same compiled shape (no JIT on a new count).
-        self.n = gui.add_slider("Samples", min=coarse_samples, max=50 * coarse_samples, step=coarse_samples, initial_value=DEFAULT_SAMPLES)
+        self.n = gui.add_slider(
+            "Samples", min=coarse_samples, max=50 * coarse_samples, step=coarse_samples, initial_value=DEFAULT_SAMPLES
+        )
         self.color = gui.add_dropdown("Colour by", options=COLOR_MODES, initial_value=COLOR_MODES[0])
         self.show_hull = gui.add_checkbox("Sampled hull", initial_value=True)
         self.show_approx = gui.add_checkbox("Convex approximation", initial_value=True)
@@ -272,8 +208,13 @@ class EnvelopePanel:
 
     def query(self, n_samples: int) -> EnvelopeQuery:
         """What the sliders say, for ``n_samples`` samples of seed 0 (the API's default seed)."""
-        return EnvelopeQuery(preset(str(self.vehicle.value)), float(self.vx.value), float(self.vy.value),
-                             float(self.mu.value), int(n_samples))
+        return EnvelopeQuery(
+            preset(str(self.vehicle.value)),
+            float(self.vx.value),
+            float(self.vy.value),
+            float(self.mu.value),
+            int(n_samples),
+        )
 
     def request(self, recolour_only: bool = False) -> None:
         """Called from viser's callback thread: just note the request; the worker does the work."""
@@ -349,6 +290,7 @@ class EnvelopePanel:
         near = self.envelopes.nearest(full_query)
         if near is not None and near is not self._current:
             self._show(near, "nearest computed condition (preview)", t_start, cached=True)
+
         # The full cloud is sampled in chunks of the seed's stream (Envelopes.progressive): the first
         # chunk is the coarse answer, later chunks thicken the cloud on screen, nothing is sampled twice, and
         # a slider move is picked up after at most one chunk (~1 s on 2 CPU cores).
@@ -382,7 +324,16 @@ class EnvelopePanel:
         colors, legend = point_colors(result.samples, str(self.color.value))
         mesh = approximation_mesh(self.approximation, result.query.vx_mps)
         n = len(accel)
-        self.view.draw(accel, colors, result.hull_vertices, result.hull_faces, mesh, bool(self.show_hull.value), bool(self.show_approx.value), point_size=0.012 if n <= 5000 else 0.008)
+        self.view.draw(
+            accel,
+            colors,
+            result.hull_vertices,
+            result.hull_faces,
+            mesh,
+            bool(self.show_hull.value),
+            bool(self.show_approx.value),
+            point_size=0.012 if n <= 5000 else 0.008,
+        )
         t_scene = time.perf_counter() - t_start
         self.last_timings[stage] = t_scene
         self.updates += 1
@@ -390,7 +341,11 @@ class EnvelopePanel:
         self.status.content = (
             f"**{stage}**: {n:,} samples at v_x = {q.vx_mps:g} m/s, v_y = {q.vy_mps:g} m/s, μ = {q.mu:g}, "
             f"on screen {t_scene:.2f} s after the request"
-            + (f" (from the cache; first sampled in {result.sample_time_s:.2f} s)" if cached else f" (sampling {result.sample_time_s:.2f} s, hull {result.hull_time_s:.2f} s)")
+            + (
+                f" (from the cache; first sampled in {result.sample_time_s:.2f} s)"
+                if cached
+                else f" (sampling {result.sample_time_s:.2f} s, hull {result.hull_time_s:.2f} s)"
+            )
         )
         approx_note = "" if mesh is not None else " The approximation is empty at this speed."
         self.legend.content = f"Colour: {legend}. Orange: {self.approximation.source} at this v_x.{approx_note}"

@@ -6,7 +6,7 @@ matplotlib Figure; :func:`save` writes a compact PNG.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import matplotlib
 
@@ -33,8 +33,8 @@ def envelope_figure(groups: Sequence[tuple[str, np.ndarray]], title: str, ellips
     """
     fig, axes = plt.subplots(3, 1, figsize=(6.0, 9.0), constrained_layout=True)
     colours = plt.cm.viridis(np.linspace(0.0, 0.85, max(1, len(groups))))
-    for (cols, xlabel, ylabel, name), ax in zip(_PLANES, axes):
-        for (label, accel), colour in zip(groups, colours):
+    for (cols, xlabel, ylabel, name), ax in zip(_PLANES, axes, strict=True):
+        for (label, accel), colour in zip(groups, colours, strict=True):
             poly = boundary_2d(np.asarray(accel)[:, list(cols)], kind)
             ax.plot(poly[:, 0], poly[:, 1], color=colour, lw=1.4, label=label)
         if ellipse is not None and cols == (0, 1):
@@ -53,7 +53,7 @@ def envelope_figure(groups: Sequence[tuple[str, np.ndarray]], title: str, ellips
 def density_figure(accel_dry: np.ndarray, accel_icy: np.ndarray, mu_dry: float = 1.0, mu_icy: float = 0.3):
     """The paper's Fig. 5: the sampled points in the (a_X, a_Y) plane on dry and icy road."""
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.0), constrained_layout=True)
-    for ax, accel, mu in zip(axes, (accel_dry, accel_icy), (mu_dry, mu_icy)):
+    for ax, accel, mu in zip(axes, (accel_dry, accel_icy), (mu_dry, mu_icy), strict=True):
         a = np.asarray(accel)
         ax.scatter(a[:, 0], a[:, 1], s=1.0, alpha=0.35, color="tab:blue", rasterized=True, linewidths=0)
         ax.set_xlabel("$a_X$ (m/s$^2$)")

@@ -11,7 +11,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import threading
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from . import _scene
 
 def _err(field: str, msg: str) -> ParameterError:
     return ParameterError(field, msg)
+
 
 @dataclasses.dataclass(frozen=True)
 class ReplayData:
@@ -47,7 +49,7 @@ class ReplayData:
         return float(self.t_s[-1] - self.t_s[0])
 
     @classmethod
-    def from_dict(cls, replay: Mapping[str, Any], name: str = "replay", track=None) -> "ReplayData":
+    def from_dict(cls, replay: Mapping[str, Any], name: str = "replay", track=None) -> ReplayData:
         """Check and convert a replay dict; a malformed field raises ParameterError naming it.
 
         ``track`` (a nearlimits.core.track.Track) converts obstacles given in Frenet (s_m, n_m).
@@ -85,7 +87,14 @@ class ReplayData:
         plans = []
         for k, p in enumerate(replay.get("plans") or ()):
             try:
-                plans.append((float(p["t0_s"]), np.asarray(p["X"], float), np.asarray(p["Y"], float), np.asarray(p.get("vx", np.zeros(len(p["X"]))), float)))
+                plans.append(
+                    (
+                        float(p["t0_s"]),
+                        np.asarray(p["X"], float),
+                        np.asarray(p["Y"], float),
+                        np.asarray(p.get("vx", np.zeros(len(p["X"]))), float),
+                    )
+                )
             except (KeyError, TypeError, ValueError):
                 raise _err(f"replay.plans[{k}]", "must have t0_s, X, Y (and vx)") from None
         plans.sort(key=lambda p: p[0])
@@ -93,7 +102,18 @@ class ReplayData:
         for k, o in enumerate(replay.get("obstacles") or ()):
             obstacles.append(_obstacle_xy(o, track, k))
         track_name = replay.get("track") or replay.get("track_name")
-        return cls(name, t, arrays["X"], arrays["Y"], np.unwrap(arrays["psi"]), vx, np.nan_to_num(ay), tuple(plans), tuple(obstacles), track_name)
+        return cls(
+            name,
+            t,
+            arrays["X"],
+            arrays["Y"],
+            np.unwrap(arrays["psi"]),
+            vx,
+            np.nan_to_num(ay),
+            tuple(plans),
+            tuple(obstacles),
+            track_name,
+        )
 
     def pose(self, t: float) -> tuple[float, float, float, float]:
         """(X m, Y m, psi rad, vx m/s) at time t, linearly interpolated and held at the ends."""
@@ -133,7 +153,9 @@ def yaw_quaternion(psi_rad: float) -> tuple[float, float, float, float]:
     return (math.cos(psi_rad / 2.0), 0.0, 0.0, math.sin(psi_rad / 2.0))
 
 
-def speed_trail(replay: ReplayData, t: float, vmax_mps: float, max_points: int = 1500) -> tuple[np.ndarray, np.ndarray] | None:
+def speed_trail(
+    replay: ReplayData, t: float, vmax_mps: float, max_points: int = 1500
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Line segments (k, 2, 3) of the path driven up to t and their colours by speed (viridis)."""
     end = replay.index(t) + 1
     if end < 2:

@@ -5,14 +5,15 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 from .progress import progress_bar
 
-PAPER_TABLE_I = {"2di": {"avg_compute_ms": 59.8, "rms_lateral_error_m": 0.25, "max_lateral_error_m": 0.70},
-                 "kinematic": {"avg_compute_ms": 57.8, "rms_lateral_error_m": 0.16, "max_lateral_error_m": 0.95}}
+PAPER_TABLE_I = {
+    "2di": {"avg_compute_ms": 59.8, "rms_lateral_error_m": 0.25, "max_lateral_error_m": 0.70},
+    "kinematic": {"avg_compute_ms": 57.8, "rms_lateral_error_m": 0.16, "max_lateral_error_m": 0.95},
+}
 """The paper's Table I (Spielberg, with obstacles), written beside ours."""
 
 
@@ -33,8 +34,16 @@ def _check_laps(laps: int) -> int:
     return laps
 
 
-def run_compare(track, out_dir: Path, laps: int = 1, segment_m: float | None = None, obstacles=None,
-                vehicle=None, approximation=None, progress_enabled: bool | None = None) -> dict:
+def run_compare(
+    track,
+    out_dir: Path,
+    laps: int = 1,
+    segment_m: float | None = None,
+    obstacles=None,
+    vehicle=None,
+    approximation=None,
+    progress_enabled: bool | None = None,
+) -> dict:
     """Both planners, without and with obstacles (the compare service, as the API's compare job
     runs it): Table I (table1.md, table1.json), Figs. 8 and 9, and the four replays."""
     from nearlimits.services import WorkContext
@@ -47,46 +56,72 @@ def run_compare(track, out_dir: Path, laps: int = 1, segment_m: float | None = N
     enabled = sys.stderr.isatty() if progress_enabled is None else progress_enabled
     rows = []
     for with_obstacles in (False, True):
-        inputs = DriveInputs(track, vehicle=vehicle, laps=laps, obstacles=tuple(obstacles) if with_obstacles else (),
-                             approximation=approximation, distance_m=segment_m)
+        inputs = DriveInputs(
+            track,
+            vehicle=vehicle,
+            laps=laps,
+            obstacles=tuple(obstacles) if with_obstacles else (),
+            approximation=approximation,
+            distance_m=segment_m,
+        )
         with progress_bar(f"both planners, {'obstacles' if with_obstacles else 'clear'}", enabled) as bar:
             result = compare(inputs, WorkContext(on_progress=bar))
         for planner, run in result["runs"].items():
             rows.append({"planner": planner, "obstacles": with_obstacles, "metrics": run["metrics"]})
             write_json(out_dir / f"replay-{planner}{'-obstacles' if with_obstacles else ''}.json", run["replay"])
-    scope = "%d lap(s)" % laps if segment_m is None else "%.0f m segment" % segment_m
+    scope = f"{laps} lap(s)" if segment_m is None else f"{segment_m:.0f} m segment"
     first = rows[0]["metrics"]
-    md = ["# Table I (measured)", "",
-          f"Track {track.name}, {scope}, replanning at {first['replan_hz']:g} Hz (deadline {first['deadline_ms']:g} ms), "
-          f"horizon 3 s, step 0.2 s. Lateral error: plant CoM to the executed plan's path.", "",
-          table1_markdown(rows)]
+    md = [
+        "# Table I (measured)",
+        "",
+        f"Track {track.name}, {scope}, replanning at {first['replan_hz']:g} Hz (deadline {first['deadline_ms']:g} ms), "
+        f"horizon 3 s, step 0.2 s. Lateral error: plant CoM to the executed plan's path.",
+        "",
+        table1_markdown(rows),
+    ]
     write_text(out_dir / "table1.md", "\n".join(md))
-    summary = [{"planner": r["planner"], "obstacles": r["obstacles"],
-                "metrics": {k: v for k, v in r["metrics"].items() if k not in ("speed_profile", "compute_time")}}
-               for r in rows]
-    write_json(out_dir / "table1.json", {"track": track.name, "laps": laps, "segment_m": segment_m, "rows": summary,
-                                         "paper": PAPER_TABLE_I})
+    summary = [
+        {
+            "planner": r["planner"],
+            "obstacles": r["obstacles"],
+            "metrics": {k: v for k, v in r["metrics"].items() if k not in ("speed_profile", "compute_time")},
+        }
+        for r in rows
+    ]
+    write_json(
+        out_dir / "table1.json",
+        {"track": track.name, "laps": laps, "segment_m": segment_m, "rows": summary, "paper": PAPER_TABLE_I},
+    )
     clear = {r["planner"]: r["metrics"] for r in rows if not r["obstacles"]}
     obst = {r["planner"]: r["metrics"] for r in rows if r["obstacles"]}
-    speed_figure(clear, out_dir / "fig8_speed.png",
-                 title=f"Fig. 8: achieved speed on {track.name}, both planners (no obstacles)")
-    compute_time_figure(obst, out_dir / "fig9_compute_time.png", deadline_ms=first["deadline_ms"],
-                        title=f"Fig. 9: compute time per replan with {len(obstacles)} obstacles, {track.name}")
+    speed_figure(
+        clear, out_dir / "fig8_speed.png", title=f"Fig. 8: achieved speed on {track.name}, both planners (no obstacles)"
+    )
+    compute_time_figure(
+        obst,
+        out_dir / "fig9_compute_time.png",
+        deadline_ms=first["deadline_ms"],
+        title=f"Fig. 9: compute time per replan with {len(obstacles)} obstacles, {track.name}",
+    )
     return {"rows": summary, "dir": str(out_dir)}
 
 
+# register() is long because each command declares its typer options inline (one per flag, with its
+# help text); the work of each command is a few lines calling storage and services.
 def register(app: typer.Typer) -> None:
     @app.command()
     def drive(
         planner: str = typer.Option(..., help="Planner: 2di (the paper's constrained double integrator) or kinematic."),
         out: Path = typer.Option(..., help="Metrics JSON file to write."),
-        track: Optional[Path] = typer.Option(None, help="TUM racetrack CSV (default: the shipped Spielberg)."),
+        track: Path | None = typer.Option(None, help="TUM racetrack CSV (default: the shipped Spielberg)."),
         laps: int = typer.Option(1, help="Laps to drive (1 to 50)."),
-        obstacles: Optional[Path] = typer.Option(None, help="Obstacles JSON: {\"obstacles\": [{s_m, n_m, radius_m}]}."),
-        approximation: Optional[Path] = typer.Option(None, help="Convex approximation JSON (default: the paper's constants)."),
-        replay: Optional[Path] = typer.Option(None, help="Replay log JSON (default: next to --out, <out>.replay.json)."),
-        vehicle: Optional[str] = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
-        segment_m: Optional[float] = typer.Option(None, help="Drive this distance (m) instead of whole laps."),
+        obstacles: Path | None = typer.Option(None, help='Obstacles JSON: {"obstacles": [{s_m, n_m, radius_m}]}.'),
+        approximation: Path | None = typer.Option(
+            None, help="Convex approximation JSON (default: the paper's constants)."
+        ),
+        replay: Path | None = typer.Option(None, help="Replay log JSON (default: next to --out, <out>.replay.json)."),
+        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        segment_m: float | None = typer.Option(None, help="Drive this distance (m) instead of whole laps."),
         replan_hz: float = typer.Option(10.0, help="Replanning rate, Hz (its period is the deadline)."),
         quiet: bool = typer.Option(False, help="No progress bar."),
     ) -> None:
@@ -110,20 +145,31 @@ def register(app: typer.Typer) -> None:
         metrics = dict(res["metrics"], replay_path=str(replay_path))
         write_json(out, metrics)
         m = metrics
-        lap = f"lap {m['lap_time_s']:.2f} s" if m["lap_time_s"] is not None else f"{m['distance_m']:.0f} m in {m['sim_time_s']:.1f} s"
-        typer.echo(f"wrote {out} ({m['end_reason']}): {lap}, violations {m['track_violations']}, collisions {m['collisions']}, "
-                   f"solve median {m['solve_time_ms']['median']:.1f} ms / max {m['solve_time_ms']['max']:.1f} ms, "
-                   f"missed deadlines {m['missed_deadlines']}, RMS lateral error {m['rms_lateral_error_m']:.3f} m, "
-                   f"max a_y {m['max_lateral_accel_g']:.2f} g; replay {replay_path}")
+        lap = (
+            f"lap {m['lap_time_s']:.2f} s"
+            if m["lap_time_s"] is not None
+            else f"{m['distance_m']:.0f} m in {m['sim_time_s']:.1f} s"
+        )
+        typer.echo(
+            f"wrote {out} ({m['end_reason']}): {lap}, violations {m['track_violations']}, "
+            f"collisions {m['collisions']}, "
+            f"solve median {m['solve_time_ms']['median']:.1f} ms / max {m['solve_time_ms']['max']:.1f} ms, "
+            f"missed deadlines {m['missed_deadlines']}, RMS lateral error {m['rms_lateral_error_m']:.3f} m, "
+            f"max a_y {m['max_lateral_accel_g']:.2f} g; replay {replay_path}"
+        )
 
     @app.command()
     def compare(
-        out: Path = typer.Option(..., help="Output folder (table1.md, table1.json, fig8_speed.png, fig9_compute_time.png)."),
-        track: Optional[Path] = typer.Option(None, help="TUM racetrack CSV (default: the shipped Spielberg)."),
+        out: Path = typer.Option(
+            ..., help="Output folder (table1.md, table1.json, fig8_speed.png, fig9_compute_time.png)."
+        ),
+        track: Path | None = typer.Option(None, help="TUM racetrack CSV (default: the shipped Spielberg)."),
         laps: int = typer.Option(1, help="Laps per run (1 to 50)."),
-        segment_m: Optional[float] = typer.Option(None, help="Drive this distance (m) per run instead of whole laps."),
-        obstacles: Optional[Path] = typer.Option(None, help="Obstacles JSON (default: the shipped file for the track, or 3 on the centreline)."),
-        approximation: Optional[Path] = typer.Option(None, help="Convex approximation JSON for the 2DI planner."),
+        segment_m: float | None = typer.Option(None, help="Drive this distance (m) per run instead of whole laps."),
+        obstacles: Path | None = typer.Option(
+            None, help="Obstacles JSON (default: the shipped file for the track, or 3 on the centreline)."
+        ),
+        approximation: Path | None = typer.Option(None, help="Convex approximation JSON for the 2DI planner."),
         quiet: bool = typer.Option(False, help="No progress bars."),
     ) -> None:
         """Both planners with and without obstacles: the paper's Table I and Figs. 8-9."""
@@ -136,12 +182,23 @@ def register(app: typer.Typer) -> None:
         trk = load_track(track)
         obs = load_obstacles(obstacles) if obstacles is not None else None
         approx = load_approximation(approximation) if approximation is not None else None
-        result = run_compare(trk, out, laps=laps, segment_m=segment_m, obstacles=obs, approximation=approx,
-                             progress_enabled=False if quiet else None)
+        result = run_compare(
+            trk,
+            out,
+            laps=laps,
+            segment_m=segment_m,
+            obstacles=obs,
+            approximation=approx,
+            progress_enabled=False if quiet else None,
+        )
         for r in result["rows"]:
             m = r["metrics"]
-            typer.echo(f"{r['planner']:9s} obstacles={'yes' if r['obstacles'] else 'no ':3s} {m['end_reason']}: "
-                       f"time {m['sim_time_s']:.2f} s, solve mean {m['solve_time_ms']['mean']:.1f} ms, missed {m['missed_deadlines']}, "
-                       f"RMS/max lat. err {m['rms_lateral_error_m']:.3f}/{m['max_lateral_error_m']:.3f} m, "
-                       f"max a_y {m['max_lateral_accel_g']:.2f} g, violations {m['track_violations']}, collisions {m['collisions']}")
+            typer.echo(
+                f"{r['planner']:9s} obstacles={'yes' if r['obstacles'] else 'no ':3s} {m['end_reason']}: "
+                f"time {m['sim_time_s']:.2f} s, solve mean {m['solve_time_ms']['mean']:.1f} ms, "
+                f"missed {m['missed_deadlines']}, "
+                f"RMS/max lat. err {m['rms_lateral_error_m']:.3f}/{m['max_lateral_error_m']:.3f} m, "
+                f"max a_y {m['max_lateral_accel_g']:.2f} g, violations {m['track_violations']}, "
+                f"collisions {m['collisions']}"
+            )
         typer.echo(f"wrote {out}/table1.md, table1.json, fig8_speed.png, fig9_compute_time.png")

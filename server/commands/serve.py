@@ -5,7 +5,6 @@ from __future__ import annotations
 import errno
 import socket
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -20,7 +19,9 @@ def _check_port_free(host: str, port: int) -> None:
             sock.bind((host, port))
         except OSError as exc:
             if exc.errno == errno.EADDRINUSE:
-                raise ParameterError("port", f"{port} is already in use on {host}; choose another with --port") from None
+                raise ParameterError(
+                    "port", f"{port} is already in use on {host}; choose another with --port"
+                ) from None
             raise ParameterError("host", f"cannot listen on {host}:{port}: {exc.strerror}") from None
 
 
@@ -44,18 +45,24 @@ def viewer_lines(settings, handle, public_host: str, port: int) -> list[str]:
     path = getattr(handle, "url_path", "/viewer/")
     lines = [f"3D views:     http://{public_host}:{port}{path}  (viser itself on port {handle.port})"]
     if handle.port != settings.viewer_port:
-        lines.append(f"note: viser's port {settings.viewer_port} was taken, so it moved to {handle.port} "
-                     f"(set NEARLIMITS_VIEWER_PORT or --viewer-port to choose)")
+        lines.append(
+            f"note: viser's port {settings.viewer_port} was taken, so it moved to {handle.port} "
+            f"(set NEARLIMITS_VIEWER_PORT or --viewer-port to choose)"
+        )
     return lines
 
 
 def register(app: typer.Typer) -> None:
     @app.command()
     def serve(
-        host: Optional[str] = typer.Option(None, help="Interface to bind (default 127.0.0.1; 0.0.0.0 to expose, e.g. in Docker)."),
-        port: Optional[int] = typer.Option(None, help="HTTP port for the API, landing page and /viewer/ (default 8000)."),
-        viewer_port: Optional[int] = typer.Option(None, help="Port asked of viser (default 8080; it moves up when taken)."),
-        data_dir: Optional[Path] = typer.Option(None, help="Folder for uploaded tracks and job results."),
+        host: str | None = typer.Option(
+            None, help="Interface to bind (default 127.0.0.1; 0.0.0.0 to expose, e.g. in Docker)."
+        ),
+        port: int | None = typer.Option(None, help="HTTP port for the API, landing page and /viewer/ (default 8000)."),
+        viewer_port: int | None = typer.Option(
+            None, help="Port asked of viser (default 8080; it moves up when taken)."
+        ),
+        data_dir: Path | None = typer.Option(None, help="Folder for uploaded tracks and job results."),
         no_viewer: bool = typer.Option(False, "--no-viewer", help="Serve the API only."),
         log_level: str = typer.Option("info", help="uvicorn log level (critical, error, warning, info, debug)."),
     ) -> None:
@@ -64,8 +71,9 @@ def register(app: typer.Typer) -> None:
 
         from nearlimits.server.app import create_app
 
-        settings = _settings(host=host, port=port, viewer_port=viewer_port, data_dir=data_dir,
-                             enable_viewer=False if no_viewer else None)
+        settings = _settings(
+            host=host, port=port, viewer_port=viewer_port, data_dir=data_dir, enable_viewer=False if no_viewer else None
+        )
         _check_port_free(settings.host, settings.port)
         application = create_app(settings)
         handle = application.state.viewer
@@ -75,8 +83,9 @@ def register(app: typer.Typer) -> None:
         for line in viewer_lines(settings, handle, shown, settings.port):
             typer.echo(line)
         typer.echo("Press Ctrl-C to stop.")
-        config = uvicorn.Config(application, host=settings.host, port=settings.port, workers=1,
-                                log_level=log_level.lower(), lifespan="on")
+        config = uvicorn.Config(
+            application, host=settings.host, port=settings.port, workers=1, log_level=log_level.lower(), lifespan="on"
+        )
         server = uvicorn.Server(config)
         try:
             server.run()

@@ -4,18 +4,27 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 
-def simulate_manoeuvre(vehicle, vx: float, vy: float, mu: float, tf: float, tr: float, steer_deg: float,
-                       duration_s: float, dt_s: float = 1e-3, double: bool = True) -> dict:
+def simulate_manoeuvre(
+    vehicle,
+    vx: float,
+    vy: float,
+    mu: float,
+    tf: float,
+    tr: float,
+    steer_deg: float,
+    duration_s: float,
+    dt_s: float = 1e-3,
+    double: bool = True,
+) -> dict:
     """Run the manoeuvre and return the JSON-ready result (lists, SI units, radians)."""
     import jax.numpy as jnp
     import numpy as np
 
-    from nearlimits.core import STATE_NAMES, WHEEL_NAMES, StateError, V_STOP_MPS, check_control, initial_state, rollout
+    from nearlimits.core import STATE_NAMES, V_STOP_MPS, WHEEL_NAMES, StateError, check_control, initial_state, rollout
 
     if not (math.isfinite(mu) and 0.05 <= mu <= 1.5):
         raise StateError(f"mu: must be in [0.05, 1.5], got {mu}")
@@ -37,16 +46,47 @@ def simulate_manoeuvre(vehicle, vx: float, vy: float, mu: float, tf: float, tr: 
     if stopped.size:
         k = int(stopped[0])
         traj, t = traj[: k + 1], t[: k + 1]
-        note = f"the car slowed below {V_STOP_MPS} m/s at t = {t[-1]:.3f} s; standstill is outside the model, so the run ends there"
+        note = (f"the car slowed below {V_STOP_MPS} m/s at t = {t[-1]:.3f} s; standstill is outside the model, "
+                "so the run ends there")
     out = {"t": t.tolist()}
-    keys = {"X": "X", "Y": "Y", "psi": "psi", "vx": "vx", "vy": "vy", "yaw_rate": "yaw_rate", "roll": "roll", "pitch": "pitch", "roll_rate": "roll_rate", "pitch_rate": "pitch_rate"}
+    keys = {
+        "X": "X",
+        "Y": "Y",
+        "psi": "psi",
+        "vx": "vx",
+        "vy": "vy",
+        "yaw_rate": "yaw_rate",
+        "roll": "roll",
+        "pitch": "pitch",
+        "roll_rate": "roll_rate",
+        "pitch_rate": "pitch_rate",
+    }
     for key, name in keys.items():
         out[key] = traj[:, STATE_NAMES.index(name)].tolist()
     out["omega"] = {w: traj[:, 10 + i].tolist() for i, w in enumerate(WHEEL_NAMES)}
-    out["inputs"] = {"vx_mps": vx, "vy_mps": vy, "mu": mu, "torque_front_nm": tf, "torque_rear_nm": tr,
-                     "steer_rad": steer, "duration_s": duration_s, "dt_s": dt_s, "vehicle": vehicle.name}
-    out["units"] = {"t": "s", "X": "m", "Y": "m", "psi": "rad", "vx": "m/s", "vy": "m/s", "yaw_rate": "rad/s",
-                    "roll": "rad", "pitch": "rad", "omega": "rad/s per wheel (FL, FR, RL, RR)"}
+    out["inputs"] = {
+        "vx_mps": vx,
+        "vy_mps": vy,
+        "mu": mu,
+        "torque_front_nm": tf,
+        "torque_rear_nm": tr,
+        "steer_rad": steer,
+        "duration_s": duration_s,
+        "dt_s": dt_s,
+        "vehicle": vehicle.name,
+    }
+    out["units"] = {
+        "t": "s",
+        "X": "m",
+        "Y": "m",
+        "psi": "rad",
+        "vx": "m/s",
+        "vy": "m/s",
+        "yaw_rate": "rad/s",
+        "roll": "rad",
+        "pitch": "rad",
+        "omega": "rad/s per wheel (FL, FR, RL, RR)",
+    }
     if note:
         out["note"] = note
     return out
@@ -62,7 +102,7 @@ def register(app: typer.Typer) -> None:
         tr: float = typer.Option(0.0, help="Torque on each rear wheel, N m (brakes: [T_min, 0] for the berline)."),
         steer: float = typer.Option(0.0, help="Front steering angle, degrees (positive left)."),
         duration: float = typer.Option(..., help="Manoeuvre length, s (up to 60)."),
-        vehicle: Optional[str] = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
         out: Path = typer.Option(..., help="Output JSON file."),
         single: bool = typer.Option(False, "--float32", help="Integrate in float32 instead of float64."),
     ) -> None:
@@ -73,5 +113,7 @@ def register(app: typer.Typer) -> None:
         result = simulate_manoeuvre(car, vx, vy, mu, tf, tr, steer, duration, double=not single)
         write_json(out, result)
         last = -1
-        typer.echo(f"wrote {out}: {len(result['t'])} samples, final vx {result['vx'][last]:.3f} m/s, "
-                   f"yaw rate {result['yaw_rate'][last]:.4f} rad/s" + (f" ({result['note']})" if "note" in result else ""))
+        typer.echo(
+            f"wrote {out}: {len(result['t'])} samples, final vx {result['vx'][last]:.3f} m/s, "
+            f"yaw rate {result['yaw_rate'][last]:.4f} rad/s" + (f" ({result['note']})" if "note" in result else "")
+        )

@@ -34,9 +34,15 @@ async def _inputs(runtime: Runtime, req: schemas.CompareRequest, planner: str = 
     approx = resolve_approximation(req.approximation.model_dump()) if req.approximation is not None else None
     runtime.tracks.find(req.track)
     return DriveInputs(
-        track=await run_in_threadpool(runtime.tracks.load, req.track), planner=planner, vehicle=vehicle, laps=req.laps,
+        track=await run_in_threadpool(runtime.tracks.load, req.track),
+        planner=planner,
+        vehicle=vehicle,
+        laps=req.laps,
         obstacles=tuple(Obstacle(s_m=o.s_m, n_m=o.n_m, radius_m=o.radius_m) for o in req.obstacles),
-        approximation=approx, replan_hz=req.replan_hz, max_time_s=req.max_time_s, distance_m=req.distance_m,
+        approximation=approx,
+        replan_hz=req.replan_hz,
+        max_time_s=req.max_time_s,
+        distance_m=req.distance_m,
         mu=req.mu,
     )
 
@@ -46,18 +52,30 @@ _ERRORS = {404: {"model": schemas.ErrorResponse}, 429: {"model": schemas.ErrorRe
 
 @router.get("", response_model=list[schemas.JobSummary], summary="Every kept job (API and viewer), oldest first")
 async def list_jobs(runtime: RuntimeDep) -> list[schemas.JobSummary]:
-    return [schemas.JobSummary(id=j.id, kind=j.kind, status=j.status, progress=j.progress, created_at=j.created_at)
-            for j in runtime.jobs.list()]
+    return [
+        schemas.JobSummary(id=j.id, kind=j.kind, status=j.status, progress=j.progress, created_at=j.created_at)
+        for j in runtime.jobs.list()
+    ]
 
 
-@router.post("/drive", response_model=schemas.JobCreated, status_code=202, responses=_ERRORS,
-             summary="Drive laps of a circuit in closed loop (9-DoF plant, chosen MPC planner)")
+@router.post(
+    "/drive",
+    response_model=schemas.JobCreated,
+    status_code=202,
+    responses=_ERRORS,
+    summary="Drive laps of a circuit in closed loop (9-DoF plant, chosen MPC planner)",
+)
 async def drive(req: schemas.DriveRequest, runtime: RuntimeDep) -> schemas.JobCreated:
     return _created(runtime.submit_drive(await _inputs(runtime, req, req.planner)))
 
 
-@router.post("/compare", response_model=schemas.JobCreated, status_code=202, responses=_ERRORS,
-             summary="Drive the same laps with the 2DI and the kinematic planner")
+@router.post(
+    "/compare",
+    response_model=schemas.JobCreated,
+    status_code=202,
+    responses=_ERRORS,
+    summary="Drive the same laps with the 2DI and the kinematic planner",
+)
 async def compare(req: schemas.CompareRequest, runtime: RuntimeDep) -> schemas.JobCreated:
     return _created(runtime.submit_compare(await _inputs(runtime, req)))
 
@@ -69,15 +87,26 @@ def _job(runtime: Runtime, job_id: str) -> Job:
     return job
 
 
-@router.get("/{job_id}", response_model=schemas.JobStatus, responses={404: {"model": schemas.ErrorResponse}},
-            summary="Status, progress and (once succeeded) the result of a job")
-async def get_job(runtime: RuntimeDep, job_id: str = Path(..., pattern=JOB_ID),
-                  result: bool = Query(True, description="Include the result (false: status only)")) -> schemas.JobStatus:
+@router.get(
+    "/{job_id}",
+    response_model=schemas.JobStatus,
+    responses={404: {"model": schemas.ErrorResponse}},
+    summary="Status, progress and (once succeeded) the result of a job",
+)
+async def get_job(
+    runtime: RuntimeDep,
+    job_id: str = Path(..., pattern=JOB_ID),
+    result: bool = Query(True, description="Include the result (false: status only)"),
+) -> schemas.JobStatus:
     return schemas.JobStatus(**_job(runtime, job_id).as_dict(with_result=result))
 
 
-@router.delete("/{job_id}", response_model=schemas.JobStatus, responses={404: {"model": schemas.ErrorResponse}},
-               summary="Cancel a job (a running one stops at its next replan)")
+@router.delete(
+    "/{job_id}",
+    response_model=schemas.JobStatus,
+    responses={404: {"model": schemas.ErrorResponse}},
+    summary="Cancel a job (a running one stops at its next replan)",
+)
 async def cancel_job(runtime: RuntimeDep, job_id: str = Path(..., pattern=JOB_ID)) -> schemas.JobStatus:
     _job(runtime, job_id)
     return schemas.JobStatus(**runtime.jobs.cancel(job_id).as_dict(with_result=False))
@@ -91,8 +120,9 @@ def _debug(runtime: Runtime, settings) -> Runtime:
 
 
 @router.post("/debug/sleep", include_in_schema=False, status_code=202)
-async def debug_sleep(runtime: RuntimeDep, settings: SettingsDep,
-                      seconds: float = Query(1.0, ge=0.0, le=60.0)) -> schemas.JobCreated:
+async def debug_sleep(
+    runtime: RuntimeDep, settings: SettingsDep, seconds: float = Query(1.0, ge=0.0, le=60.0)
+) -> schemas.JobCreated:
     def work(ctx):
         t0 = time.monotonic()
         while time.monotonic() - t0 < seconds:

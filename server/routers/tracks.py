@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-from typing import Optional
 
 from fastapi import APIRouter, File, Form, Path, UploadFile
 from fastapi.concurrency import run_in_threadpool
@@ -19,10 +18,18 @@ _PRINTABLE = re.compile(r"[^\w .()+-]")
 
 def _detail(track_id: str, name: str, source: str, track) -> schemas.TrackDetail:
     return schemas.TrackDetail(
-        id=track_id, name=name, source=source, length_m=float(track.length_m), n_points=int(len(track.x_m)),
-        s_m=track.s_m.tolist(), x_m=track.x_m.tolist(), y_m=track.y_m.tolist(),
-        w_left_m=track.w_left_m.tolist(), w_right_m=track.w_right_m.tolist(),
-        left_edge=track.left_edge.tolist(), right_edge=track.right_edge.tolist(),
+        id=track_id,
+        name=name,
+        source=source,
+        length_m=float(track.length_m),
+        n_points=int(len(track.x_m)),
+        s_m=track.s_m.tolist(),
+        x_m=track.x_m.tolist(),
+        y_m=track.y_m.tolist(),
+        w_left_m=track.w_left_m.tolist(),
+        w_right_m=track.w_right_m.tolist(),
+        left_edge=track.left_edge.tolist(),
+        right_edge=track.right_edge.tolist(),
     )
 
 
@@ -35,21 +42,31 @@ async def list_tracks(runtime: RuntimeDep) -> list[schemas.TrackSummary]:
     return out
 
 
-@router.get("/{track_id}", response_model=schemas.TrackDetail, summary="Centreline, widths and edges of one circuit",
-            responses={404: {"model": schemas.ErrorResponse}})
-async def get_track(runtime: RuntimeDep, track_id: str = Path(..., pattern=schemas.TRACK_ID_PATTERN)) -> schemas.TrackDetail:
+@router.get(
+    "/{track_id}",
+    response_model=schemas.TrackDetail,
+    summary="Centreline, widths and edges of one circuit",
+    responses={404: {"model": schemas.ErrorResponse}},
+)
+async def get_track(
+    runtime: RuntimeDep, track_id: str = Path(..., pattern=schemas.TRACK_ID_PATTERN)
+) -> schemas.TrackDetail:
     name, source, _ = runtime.tracks.find(track_id)
     track = await run_in_threadpool(runtime.tracks.load, track_id)
     return _detail(track_id, name, source, track)
 
 
-@router.post("", response_model=schemas.TrackDetail, status_code=201,
-             summary="Upload a TUM racetrack-database CSV (x_m,y_m,w_tr_right_m,w_tr_left_m)",
-             responses={413: {"model": schemas.ErrorResponse}})
+@router.post(
+    "",
+    response_model=schemas.TrackDetail,
+    status_code=201,
+    summary="Upload a TUM racetrack-database CSV (x_m,y_m,w_tr_right_m,w_tr_left_m)",
+    responses={413: {"model": schemas.ErrorResponse}},
+)
 async def upload_track(
     runtime: RuntimeDep,
     file: UploadFile = File(..., description="CSV text, UTF-8; the server picks the stored file name"),
-    name: Optional[str] = Form(None, max_length=64, description="Display name (default: the uploaded file's stem)"),
+    name: str | None = Form(None, max_length=64, description="Display name (default: the uploaded file's stem)"),
 ) -> schemas.TrackDetail:
     limit = runtime.limits.max_upload_bytes
     data = await file.read(limit + 1)

@@ -7,7 +7,6 @@ from typing import Any
 from fastapi import APIRouter, Body, Path
 
 from nearlimits.core import PRESETS, VehicleParams
-
 from nearlimits.services.inputs import resolve_vehicle
 
 from .. import schemas
@@ -18,8 +17,13 @@ router = APIRouter(prefix="/api/vehicles", tags=["vehicles"])
 
 def _detail(v: VehicleParams) -> schemas.VehicleDetail:
     return schemas.VehicleDetail(
-        name=v.name, params=v.to_dict(), wheelbase_m=v.wheelbase_m, static_wheel_loads_n=list(v.static_wheel_loads_n),
-        control_lower=list(v.control_lower), control_upper=list(v.control_upper), drive=v.drive,
+        name=v.name,
+        params=v.to_dict(),
+        wheelbase_m=v.wheelbase_m,
+        static_wheel_loads_n=list(v.static_wheel_loads_n),
+        control_lower=list(v.control_lower),
+        control_upper=list(v.control_upper),
+        drive=v.drive,
     )
 
 
@@ -32,16 +36,25 @@ async def list_vehicles() -> list[schemas.VehicleSummary]:
     return out
 
 
-@router.get("/{name}", response_model=schemas.VehicleDetail, summary="One preset with all its parameters",
-            responses={404: {"model": schemas.ErrorResponse}})
-async def get_vehicle(name: str = Path(..., pattern=schemas.NAME_PATTERN, description="Preset name")) -> schemas.VehicleDetail:
+@router.get(
+    "/{name}",
+    response_model=schemas.VehicleDetail,
+    summary="One preset with all its parameters",
+    responses={404: {"model": schemas.ErrorResponse}},
+)
+async def get_vehicle(
+    name: str = Path(..., pattern=schemas.NAME_PATTERN, description="Preset name"),
+) -> schemas.VehicleDetail:
     if name not in PRESETS:
         raise ApiError(404, "name", f"unknown vehicle preset {name!r}; available: {', '.join(sorted(PRESETS))}")
     return _detail(PRESETS[name]())
 
 
-@router.post("/validate", response_model=schemas.VehicleDetail,
-             summary="Validate a custom vehicle (missing fields take the berline's values)")
+@router.post(
+    "/validate",
+    response_model=schemas.VehicleDetail,
+    summary="Validate a custom vehicle (missing fields take the berline's values)",
+)
 async def validate_vehicle(
     vehicle: dict[str, Any] = Body(..., description="VehicleParams fields, SI units (steer_max_deg accepted)"),
 ) -> schemas.VehicleDetail:
