@@ -44,8 +44,9 @@ from .vehicle import VehicleParams
 
 MARGIN_M = 0.15
 """Kept between the car's tire edges and each track edge, m (the planners' TRACK_MARGIN_M)."""
-IPOPT_QP_OPTIONS = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
-                                                  "hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes"}}
+IPOPT_QP_OPTIONS = {"print_time": False,
+                    "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "hessian_constant": "yes",
+                              "jac_c_constant": "yes", "jac_d_constant": "yes"}}
 """IPOPT on the minimum-curvature QP (see the module doc for why not OSQP)."""
 METHODS = ("mincurv", "mintime", "centreline")
 

@@ -100,7 +100,7 @@ def _path_constraints(limits: GripLimits) -> tuple[ca.Function, list[float], lis
          ax - a.ax_min(vx), ax - a.ax_max(vx), vy - VY_RATIO_MAX * vx, -vy - VY_RATIO_MAX * vx]
     lo = [-ca.inf, -ca.inf, 0.0, -ca.inf, -ca.inf, -ca.inf]
     hi = [1.0, 1.0, ca.inf, 0.0, 0.0, 0.0]
-    for row, bi in zip(a.A, a.b):
+    for row, bi in zip(a.A, a.b, strict=True):
         g.append(row[0] * ax + row[1] * ay + row[2] * apsi)
         lo.append(-ca.inf)
         hi.append(bi)

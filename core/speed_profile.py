@@ -65,7 +65,8 @@ class GripLimits:
 
     def __post_init__(self) -> None:
         if not isinstance(self.approximation, ConvexApproximation):
-            raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(self.approximation).__name__}")
+            raise ParameterError("approximation",
+                                 f"must be a ConvexApproximation, got {type(self.approximation).__name__}")
         check_number("braking_mps2", self.braking_mps2, 0.1, 50.0, "m/s^2")
         check_number("v_max_mps", self.v_max_mps, 2.0, 150.0, "m/s")
 
@@ -94,7 +95,7 @@ def ax_interval(limits: GripLimits, v_mps, kappa_1pm, dkappa_1pm2):
     root = np.sqrt(np.maximum(r2, 0.0))
     lo = np.maximum(np.maximum(-a.alpha_mps2 * root, -limits.braking_mps2 * root), a.ax_min(v))
     hi = np.minimum(a.alpha_mps2 * root, a.ax_max(v))
-    for (c0, c1, c2), bi in zip(a.A, a.b):
+    for (c0, c1, c2), bi in zip(a.A, a.b, strict=True):
         coef = np.full_like(kap, c0)  # row . (a_x, a_y, v^2 dkappa) <= b (a_x kappa left out: module doc)
         rhs = bi - c1 * ay - c2 * v * v * dkap
         safe = np.where(np.abs(coef) > 1e-12, coef, 1.0)
@@ -150,7 +151,7 @@ def _scalar_bounds(limits: GripLimits):
     """A fast scalar version of :func:`ax_interval` for the sequential passes."""
     a = limits.approximation
     alpha, beta, brake = a.alpha_mps2, a.beta_mps2, limits.braking_mps2
-    rows = [(c0, c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b)]
+    rows = [(c0, c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b, strict=True)]
     cmin, cmax = a.ax_min_coeffs, a.ax_max_coeffs
 
     def bounds(v: float, kap: float, dkap: float) -> tuple[float, float]:
@@ -213,7 +214,7 @@ def qss_speed_profile(s_m, kappa_1pm, length_m: float, limits: GripLimits, max_p
     v = v_lat.copy()
     bounds = _scalar_bounds(limits)
     passes = 0
-    for passes in range(1, max_passes + 1):
+    for passes in range(1, max_passes + 1):  # noqa: B007 (the count is reported)
         before = v.copy()
         for i in range(k - 1, -1, -1):
             v[i] = _brake_into(bounds, v[i], v[(i + 1) % k], ds[i], kap[i], dkap[i])

@@ -187,7 +187,7 @@ class Track:
         *,
         step_m: float = 1.0,
         smoothing_m: float = 2.0,
-    ) -> "Track":
+    ) -> Track:
         """Smooth, resample and validate a closed centreline given as raw points (m).
 
         ``step_m``: arc-length step of the stored samples; ``smoothing_m``: standard deviation (m of
@@ -247,7 +247,7 @@ class Track:
         return cls._finish(name, s_grid, xs, ys, wrs, wls, length)
 
     @classmethod
-    def _finish(cls, name, s_grid, xs, ys, wr, wl, length) -> "Track":
+    def _finish(cls, name, s_grid, xs, ys, wr, wl, length) -> Track:
         ss = np.append(s_grid, length)
         sx = CubicSpline(ss, np.append(xs, xs[0]), bc_type="periodic")
         sy = CubicSpline(ss, np.append(ys, ys[0]), bc_type="periodic")
@@ -256,7 +256,8 @@ class Track:
         theta = np.unwrap(np.arctan2(d1y, d1x))
         if not np.all(np.isfinite(kappa)):
             raise TrackError(f"{name}: centreline has a cusp (zero-length tangent)")
-        turns = (theta[-1] - theta[0] + (np.arctan2(d1y[0], d1x[0]) - theta[-1] + math.pi) % (2 * math.pi) - math.pi) / (2 * math.pi)
+        closing = (np.arctan2(d1y[0], d1x[0]) - theta[-1] + math.pi) % (2 * math.pi) - math.pi
+        turns = (theta[-1] - theta[0] + closing) / (2 * math.pi)
         bridges = _bridges(name, s_grid, xs, ys, np.asarray(wl) + np.asarray(wr), float(length))
         if len(bridges) == 0 and abs(abs(turns) - 1.0) > 0.05:
             raise TrackError(f"{name}: centreline self-intersects (it turns {turns:.2f} times instead of once)")

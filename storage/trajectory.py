@@ -80,11 +80,12 @@ def format_race_trajectory(traj: RaceTrajectory, comments: tuple[str, str] = ("n
     cols += [np.append(a, a[0]) for a in (traj.x_m, traj.y_m)]
     cols.append(np.append(_wrap(np.asarray(traj.psi_rad) - 0.5 * math.pi), _wrap(traj.psi_rad[0] - 0.5 * math.pi)))
     cols += [np.append(a, a[0]) for a in (traj.kappa_1pm, traj.vx_mps, traj.ax_mps2)]
-    rows = ["; ".join(repr(float(v)) for v in row) for row in zip(*cols)]
+    rows = ["; ".join(repr(float(v)) for v in row) for row in zip(*cols, strict=True)]
     return "\n".join([f"# {c1}", f"# {c2}", TUM_HEADER, *rows]) + "\n"
 
 
-def write_race_trajectory(path: str | os.PathLike, traj: RaceTrajectory, comments: tuple[str, str] | None = None) -> Path:
+def write_race_trajectory(path: str | os.PathLike, traj: RaceTrajectory,
+                          comments: tuple[str, str] | None = None) -> Path:
     """Write ``traj`` atomically as TUM ``traj_race_cl.csv`` (see :func:`format_race_trajectory`)."""
     text = format_race_trajectory(traj, comments) if comments else format_race_trajectory(traj)
     return write_bytes(path, text.encode("utf-8"))
@@ -103,7 +104,7 @@ def _rows(text: str, name: str, columns: tuple[str, ...], sep: str) -> tuple[np.
             raise NearLimitsError(f"{name}: line {lineno}: expected {len(columns)} columns separated by {sep!r} "
                                   f"({sep.join(columns)}), got {len(parts)}")
         row = []
-        for col, p in zip(columns, parts):
+        for col, p in zip(columns, parts, strict=True):
             try:
                 v = float(p)
             except ValueError:

@@ -40,7 +40,8 @@ def ring(radius_m=60.0, width_m=5.0, n=240):
 
 def steady_lateral_limit(approx: ConvexApproximation) -> float:
     """Largest |a_y| with a_x = 0 and a_psi = 0 inside the approximation, from its numbers."""
-    limits = [approx.beta_mps2] + [bi / abs(row[1]) for row, bi in zip(approx.A, approx.b) if row[1] != 0.0]
+    rows = zip(approx.A, approx.b, strict=True)
+    limits = [approx.beta_mps2] + [bi / abs(row[1]) for row, bi in rows if row[1] != 0.0]
     return min(limits)
 
 
@@ -193,7 +194,7 @@ def _cli_app():
 def egg_csv(path):
     t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
     x, y = 150 * np.cos(t), 80 * np.sin(t) * (1 + 0.3 * np.cos(2 * t))
-    rows = [f"{a:.6f},{b:.6f},5.0,5.0" for a, b in zip(x, y)]
+    rows = [f"{a:.6f},{b:.6f},5.0,5.0" for a, b in zip(x, y, strict=True)]
     path.write_text("# x_m,y_m,w_tr_right_m,w_tr_left_m\n" + "\n".join(rows) + "\n")
     return path
 

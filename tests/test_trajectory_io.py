@@ -65,7 +65,7 @@ def test_heading_convention_inferred_from_the_path():
     # the same file written with atan2(dy, dx) headings (an ENU file under TUM's header)
     lines = tum.splitlines()
     enu_rows = []
-    for line, psi in zip(lines[3:], np.append(traj.psi_rad, traj.psi_rad[0])):
+    for line, psi in zip(lines[3:], np.append(traj.psi_rad, traj.psi_rad[0]), strict=True):
         cols = line.split("; ")
         cols[3] = repr(float(psi))
         enu_rows.append("; ".join(cols))
@@ -83,7 +83,8 @@ def test_heading_convention_inferred_from_the_path():
          "line 8, column y_m: not a number"),
         (lambda rows: rows.__setitem__(4, "; ".join(["7.0", "2.0", "3.0", "0", "0", "nan", "0"])),
          "line 8, column vx_mps: must be finite"),
-        (lambda rows: rows.__setitem__(6, "; ".join(["0.5"] + rows[6].split("; ")[1:])), "line 10, column s_m: must increase"),
+        (lambda rows: rows.__setitem__(6, "; ".join(["0.5"] + rows[6].split("; ")[1:])),
+         "line 10, column s_m: must increase"),
         (lambda rows: rows.__setitem__(6, "; ".join(rows[6].split("; ")[:5] + ["-3", "0"])),
          "line 10, column vx_mps: must be positive"),
     ],

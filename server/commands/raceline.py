@@ -4,7 +4,6 @@ QSS speed profile, written as TUM's ``traj_race_cl.csv`` plus a JSON summary bes
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -52,14 +51,19 @@ def write_outputs(out: Path, line, base, track_name: str, vehicle_name: str) -> 
 def register(app: typer.Typer) -> None:
     @app.command()
     def raceline(
-        track: Optional[str] = typer.Option(None, help="Circuit: a shipped name (e.g. Monza) or a TUM CSV file (default: Spielberg)."),
-        vehicle: Optional[str] = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
-        approximation: Optional[Path] = typer.Option(None, help="Convex approximation JSON (default: the paper's constants)."),
-        method: str = typer.Option("mincurv", help="mincurv (minimum-curvature QP) or mintime (minimum-time OCP on the 2DI)."),
-        mu: Optional[float] = typer.Option(None, help="Road friction coefficient, 0.05 to 2 (default: the approximation's, 1)."),
+        track: str | None = typer.Option(
+            None, help="Circuit: a shipped name (e.g. Monza) or a TUM CSV file (default: Spielberg)."),
+        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        approximation: Path | None = typer.Option(
+            None, help="Convex approximation JSON (default: the paper's constants)."),
+        method: str = typer.Option(
+            "mincurv", help="mincurv (minimum-curvature QP) or mintime (minimum-time OCP on the 2DI)."),
+        mu: float | None = typer.Option(
+            None, help="Road friction coefficient, 0.05 to 2 (default: the approximation's, 1)."),
         margin: float = typer.Option(0.15, help="Kept between the tires and each track edge, m (0 to 5)."),
         step: float = typer.Option(4.0, help="Grid step of the minimum-time OCP, m (1 to 20)."),
-        out: Path = typer.Option(..., help="Output TUM traj_race_cl.csv (s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2); the JSON summary goes beside it."),
+        out: Path = typer.Option(..., help="Output TUM traj_race_cl.csv (s_m; x_m; y_m; psi_rad; kappa_radpm; "
+                                           "vx_mps; ax_mps2); the JSON summary goes beside it (.json)."),
     ) -> None:
         """Race line and QSS speed profile of a circuit (TUM trajectory CSV + JSON summary)."""
         from nearlimits.core import ParameterError
