@@ -1,0 +1,116 @@
+"""``nearlimits check``: judge anyone's trajectory against the 9-DoF car (docs/checking.md)."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+
+import typer
+
+
+@contextlib.contextmanager
+def progress_bar(desc: str, enabled: bool):
+    """A tqdm bar on stderr driven by progress(fraction) callbacks; None when disabled."""
+    if not enabled:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=1000, desc=desc, leave=False, file=sys.stderr, bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}"
+    )
+    try:
+        yield lambda fraction: bar.update(max(0, int(round(fraction * 1000)) - bar.n))
+    finally:
+        bar.close()
+
+
+def run_check(
+    traj_path: Path,
+    out: Path,
+    track: str | None = None,
+    vehicle: str | None = None,
+    mu: float = 1.0,
+    simulate: bool = True,
+    approximation: Path | None = None,
+    hull: bool = False,
+    qss_share: float = 1.0,
+    closed: bool | None = None,
+    progress=None,
+) -> dict:
+    """Read the trajectory (and track), check it, write ``out`` (JSON) and the Markdown beside it.
+
+    A race line without speeds gets the QSS profile of ``qss_share`` of the approximation at mu.
+    Returns the report's dict without the per-point arrays, plus the paths written.
+    """
+    from nearlimits.core.approximation import paper_approximation
+    from nearlimits.core.trajectory_verdict import check_trajectory, qss_trajectory
+    from nearlimits.storage import load_approximation, load_track, load_vehicle, write_json, write_text
+    from nearlimits.storage.timeseries import read_trajectory_file
+
+    car = load_vehicle(vehicle)
+    approx = load_approximation(approximation) if approximation is not None else paper_approximation()
+    data = read_trajectory_file(traj_path)
+    if data.speeds == "none":
+        traj = qss_trajectory(data.x_m, data.y_m, car, approx, mu, qss_share)
+    else:
+        traj = data.trajectory(closed=closed)
+    trk = load_track(track) if track is not None else None
+    report = check_trajectory(traj, car, approx, mu, track=trk, simulate=simulate, hull=hull, progress=progress)
+    result = report.to_dict()
+    result["source"] = {
+        "file": str(traj_path),
+        "format": data.kind,
+        "speeds": data.speeds,
+        "qss_share": qss_share if data.speeds == "none" else None,
+        "track": None if trk is None else trk.name,
+    }
+    out = Path(out)
+    md_path = out.with_suffix(".md")
+    write_json(out, result)
+    write_text(md_path, report.to_markdown())
+    summary = {k: v for k, v in result.items() if k != "points"}
+    summary.update(json_path=str(out), markdown_path=str(md_path))
+    return summary
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def check(
+        traj: Path = typer.Argument(
+            ...,
+            help="Trajectory file: TUM traj_race CSV, x_m,y_m race line, time series "
+            "CSV/JSON (t_s, x_m, y_m[, psi_rad, vx_mps]) or a drive's replay JSON.",
+        ),
+        out: Path = typer.Option(..., help="Report JSON to write (the Markdown summary goes beside it, .md)."),
+        track: str | None = typer.Option(
+            None, help="TUM racetrack CSV or shipped circuit name: also check the footprint against its edges."
+        ),
+        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        mu: float = typer.Option(1.0, help="Road friction coefficient (0.05 to 1.5)."),
+        simulate: bool = typer.Option(True, "--simulate/--no-simulate", help="Also drive it on the 9-DoF car."),
+        approximation: Path | None = typer.Option(None, help="Convex approximation JSON (default: the paper's)."),
+        hull: bool = typer.Option(
+            False,
+            "--hull/--no-hull",
+            help="Also compare with sampled envelopes' hulls (one sampling per 5 m/s speed bin).",
+        ),
+        qss_share: float = typer.Option(
+            1.0, help="Race lines without speeds: QSS profile at this share of the limits."
+        ),
+        closed: bool | None = typer.Option(
+            None, "--closed/--open", help="Loop or open segment (default: from the format, or the points' ends)."
+        ),
+    ) -> None:
+        """Check a trajectory: the accelerations it asks against the car's limits, and a drive on the 9-DoF car."""
+        with progress_bar(f"driving {traj.name}", simulate and sys.stderr.isatty()) as progress:
+            s = run_check(traj, out, track, vehicle, mu, simulate, approximation, hull, qss_share, closed, progress)
+        w = s["worst_point"]
+        drive = s["drive"]
+        lost = "" if drive is None or drive["time_lost_s"] is None else f", time lost {drive['time_lost_s']:+.2f} s"
+        typer.echo(
+            f"{'FEASIBLE' if s['feasible'] else 'NOT FEASIBLE'}: worst {100 * w['usage']:.0f} % of "
+            f"{w['constraint']} at s = {w['s_m']:.1f} m, {len(s['segments'])} segment(s) over 100 % "
+            f"({100 * s['over_limit_share']:.1f} % of the lap){lost}; wrote {s['json_path']}, {s['markdown_path']}"
+        )
