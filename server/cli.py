@@ -35,11 +35,14 @@ for _module in COMMAND_MODULES:
 
 def main() -> None:
     """Console-script entry point: user errors become one line on stderr and exit status 2."""
-    from nearlimits.core import NearLimitsError  # loads JAX: not for --help (see the module docstring)
-
     try:
         app(standalone_mode=False)
-    except NearLimitsError as exc:
+    except ValueError as exc:
+        # NearLimitsError (a ValueError) is looked up only once a command has loaded the core, so
+        # that --help does not import JAX; before that, no NearLimitsError can have been raised.
+        errors = sys.modules.get("nearlimits.core._errors")
+        if errors is None or not isinstance(exc, errors.NearLimitsError):
+            raise
         print(f"nearlimits: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     except typer.Abort:
