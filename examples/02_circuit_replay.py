@@ -40,8 +40,10 @@ def main() -> None:
     if job.status != "succeeded":
         raise SystemExit(f"compare job {job.status}: {job.error}")
     # The job's replays are in the runtime's registry, so the viewer already lists them.
-    print(f"both planners: {args.seconds:g} s driven each in {time.perf_counter() - t0:.1f} s of compute: "
-          + ", ".join(e.name for e in runtime.replays.for_job(job.id)))
+    print(
+        f"both planners: {args.seconds:g} s driven each in {time.perf_counter() - t0:.1f} s of compute: "
+        + ", ".join(e.name for e in runtime.replays.for_job(job.id))
+    )
     print(f"circuit view: http://127.0.0.1:{viewer.port}  (View -> Circuit)")
     try:
         while True:

@@ -21,6 +21,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
+
 @app.callback()
 def _root() -> None:
     """Near-limits trajectory planning (Altche, Polack & de La Fortelle, IEEE IV 2017)."""

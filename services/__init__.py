@@ -13,7 +13,23 @@ from .replays import ReplayEntry, ReplayRegistry
 from .runtime import Limits, Runtime
 
 __all__ = [
-    "ResultCache", "request_key", "DriveInputs", "COARSE_SAMPLES", "DEFAULT_SAMPLES", "EnvelopeQuery",
-    "EnvelopeResult", "Envelopes", "Cancelled", "ClientGone", "Job", "JobManager", "QueueFull", "RequestPool",
-    "WorkContext", "ReplayEntry", "ReplayRegistry", "Limits", "Runtime",
+    "ResultCache",
+    "request_key",
+    "DriveInputs",
+    "COARSE_SAMPLES",
+    "DEFAULT_SAMPLES",
+    "EnvelopeQuery",
+    "EnvelopeResult",
+    "Envelopes",
+    "Cancelled",
+    "ClientGone",
+    "Job",
+    "JobManager",
+    "QueueFull",
+    "RequestPool",
+    "WorkContext",
+    "ReplayEntry",
+    "ReplayRegistry",
+    "Limits",
+    "Runtime",
 ]

@@ -43,26 +43,44 @@ class DriveInputs:
     mu: float = 1.0
 
 
-def drive(inputs: DriveInputs, ctx: WorkContext, closed_loop: ClosedLoop = closed_loop_drive,
-          span: tuple[float, float] = (0.0, 1.0)) -> dict[str, Any]:
+def drive(
+    inputs: DriveInputs,
+    ctx: WorkContext,
+    closed_loop: ClosedLoop = closed_loop_drive,
+    span: tuple[float, float] = (0.0, 1.0),
+) -> dict[str, Any]:
     """Run ``inputs.planner`` in closed loop on the 9-DoF car; progress is mapped into ``span``."""
     lo, hi = span
     result = closed_loop(
-        inputs.track, planner=inputs.planner, vehicle=inputs.vehicle, laps=inputs.laps, obstacles=inputs.obstacles,
-        approximation=inputs.approximation, replan_hz=inputs.replan_hz, max_time_s=inputs.max_time_s,
-        distance_m=inputs.distance_m, mu=inputs.mu, progress=lambda f: ctx.progress(lo + (hi - lo) * float(f)),
+        inputs.track,
+        planner=inputs.planner,
+        vehicle=inputs.vehicle,
+        laps=inputs.laps,
+        obstacles=inputs.obstacles,
+        approximation=inputs.approximation,
+        replan_hz=inputs.replan_hz,
+        max_time_s=inputs.max_time_s,
+        distance_m=inputs.distance_m,
+        mu=inputs.mu,
+        progress=lambda f: ctx.progress(lo + (hi - lo) * float(f)),
         cancel=ctx.cancelled,
     )
     return {"planner": inputs.planner, "metrics": jsonable(result.metrics), "replay": jsonable(result.replay)}
 
 
-def compare(inputs: DriveInputs, ctx: WorkContext, closed_loop: ClosedLoop = closed_loop_drive,
-            planners: Sequence[str] = PLANNER_NAMES, span: tuple[float, float] = (0.0, 1.0)) -> dict[str, Any]:
+def compare(
+    inputs: DriveInputs,
+    ctx: WorkContext,
+    closed_loop: ClosedLoop = closed_loop_drive,
+    planners: Sequence[str] = PLANNER_NAMES,
+    span: tuple[float, float] = (0.0, 1.0),
+) -> dict[str, Any]:
     """The same run with each planner (``inputs.planner`` is ignored): {"runs", "metrics"} by planner."""
     lo, hi = span
     step = (hi - lo) / len(planners)
     runs = {}
     for k, planner in enumerate(planners):
-        runs[planner] = drive(dataclasses.replace(inputs, planner=planner), ctx, closed_loop,
-                              (lo + k * step, lo + (k + 1) * step))
+        runs[planner] = drive(
+            dataclasses.replace(inputs, planner=planner), ctx, closed_loop, (lo + k * step, lo + (k + 1) * step)
+        )
     return {"runs": runs, "metrics": {k: v["metrics"] for k, v in runs.items()}}

@@ -50,8 +50,9 @@ class EnvelopeQuery:
     def chunk(self, k: int, size: int) -> EnvelopeQuery:
         """Chunk k of ``size`` samples of this query (the last one may be shorter)."""
         start = k * size
-        return dataclasses.replace(self, first_sample=self.first_sample + start,
-                                   n_samples=min(size, self.n_samples - start))
+        return dataclasses.replace(
+            self, first_sample=self.first_sample + start, n_samples=min(size, self.n_samples - start)
+        )
 
     def prefix(self, n_samples: int) -> EnvelopeQuery:
         """The first ``n_samples`` of this query."""
@@ -59,8 +60,13 @@ class EnvelopeQuery:
 
     def same_condition(self, other: EnvelopeQuery) -> bool:
         """Same vehicle, seed stream, horizon and precision (v_x, v_y, mu and n may differ)."""
-        return (self.vehicle == other.vehicle and self.seed == other.seed and self.horizon_s == other.horizon_s
-                and self.precision == other.precision and self.first_sample == other.first_sample)
+        return (
+            self.vehicle == other.vehicle
+            and self.seed == other.seed
+            and self.horizon_s == other.horizon_s
+            and self.precision == other.precision
+            and self.first_sample == other.first_sample
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,8 +114,14 @@ class EnvelopeResult:
         def span(col: int) -> list[float]:
             return [float(a[:, col].min()), float(a[:, col].max())]
 
-        return {"n": int(a.shape[0]), "ax_range_mps2": span(0), "ay_range_mps2": span(1), "apsi_range_radps2": span(2),
-                "max_abs_ay_mps2": float(np.abs(a[:, 1]).max()), "elapsed_s": self.sample_time_s}
+        return {
+            "n": int(a.shape[0]),
+            "ax_range_mps2": span(0),
+            "ay_range_mps2": span(1),
+            "apsi_range_radps2": span(2),
+            "max_abs_ay_mps2": float(np.abs(a[:, 1]).max()),
+            "elapsed_s": self.sample_time_s,
+        }
 
 
 def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,13 +133,23 @@ def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(v, dtype=float), np.asarray(f, dtype=np.int64)
 
 
-def compute(query: EnvelopeQuery, progress: Callable[[float], None] | None = None,
-            sampler: Sampler = sample_envelope) -> EnvelopeResult:
+def compute(
+    query: EnvelopeQuery, progress: Callable[[float], None] | None = None, sampler: Sampler = sample_envelope
+) -> EnvelopeResult:
     """Sample ``query`` and take the hull of its cloud (no cache)."""
     t0 = time.perf_counter()
-    samples = sampler(query.vehicle, query.vx_mps, vy_mps=query.vy_mps, mu=query.mu, n_samples=query.n_samples,
-                      seed=query.seed, horizon_s=query.horizon_s, dtype=query.precision, progress=progress,
-                      first_sample=query.first_sample)
+    samples = sampler(
+        query.vehicle,
+        query.vx_mps,
+        vy_mps=query.vy_mps,
+        mu=query.mu,
+        n_samples=query.n_samples,
+        seed=query.seed,
+        horizon_s=query.horizon_s,
+        dtype=query.precision,
+        progress=progress,
+        first_sample=query.first_sample,
+    )
     t1 = time.perf_counter()
     hv, hf = convex_hull(np.asarray(samples.accel, dtype=float))
     return EnvelopeResult(query, samples, hv, hf, t1 - t0, time.perf_counter() - t1)
@@ -142,10 +164,24 @@ def stack(query: EnvelopeQuery, parts: list[EnvelopeResult]) -> EnvelopeResult:
     controls = np.concatenate([p.controls for p in parts])
     t0 = time.perf_counter()
     hv, hf = convex_hull(np.concatenate([p.hull_vertices for p in parts]))
-    samples = StackedSamples(accel, controls, query.vx_mps, query.vy_mps, query.mu, query.seed,
-                             tuple(p.query.first_sample for p in parts), query.vehicle.name)
-    return EnvelopeResult(query, samples, hv, hf, sum(p.sample_time_s for p in parts),
-                          sum(p.hull_time_s for p in parts) + time.perf_counter() - t0)
+    samples = StackedSamples(
+        accel,
+        controls,
+        query.vx_mps,
+        query.vy_mps,
+        query.mu,
+        query.seed,
+        tuple(p.query.first_sample for p in parts),
+        query.vehicle.name,
+    )
+    return EnvelopeResult(
+        query,
+        samples,
+        hv,
+        hf,
+        sum(p.sample_time_s for p in parts),
+        sum(p.hull_time_s for p in parts) + time.perf_counter() - t0,
+    )
 
 
 class Envelopes:
@@ -184,14 +220,22 @@ class Envelopes:
 
         def dist(r: EnvelopeResult) -> float:
             k = r.query
-            return abs(k.vx_mps - query.vx_mps) / 35.0 + abs(k.vy_mps - query.vy_mps) / 8.0 + abs(k.mu - query.mu) \
+            return (
+                abs(k.vx_mps - query.vx_mps) / 35.0
+                + abs(k.vy_mps - query.vy_mps) / 8.0
+                + abs(k.mu - query.mu)
                 - 1e-9 * k.n_samples
+            )
 
         return min(found, key=dist)
 
-    def progressive(self, query: EnvelopeQuery, chunk: int,
-                    on_chunk: Callable[[int, int, EnvelopeResult], bool | None] | None = None,
-                    progress: Callable[[str], Callable[[float], None]] | None = None) -> EnvelopeResult | None:
+    def progressive(
+        self,
+        query: EnvelopeQuery,
+        chunk: int,
+        on_chunk: Callable[[int, int, EnvelopeResult], bool | None] | None = None,
+        progress: Callable[[str], Callable[[float], None]] | None = None,
+    ) -> EnvelopeResult | None:
         """``query`` sampled as ceil(n / chunk) chunks of ``chunk`` samples, stacked as they come.
 
         ``on_chunk(k, n_chunks, stacked_so_far)`` returning False stops early (returns None);

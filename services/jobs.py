@@ -85,10 +85,16 @@ class Job:
     def as_dict(self, with_result: bool = True) -> dict[str, Any]:
         end = self.finished_at or (time.time() if self.started_at else None)
         return {
-            "id": self.id, "kind": self.kind, "status": self.status, "progress": self.progress,
-            "created_at": self.created_at, "started_at": self.started_at, "finished_at": self.finished_at,
+            "id": self.id,
+            "kind": self.kind,
+            "status": self.status,
+            "progress": self.progress,
+            "created_at": self.created_at,
+            "started_at": self.started_at,
+            "finished_at": self.finished_at,
             "elapsed_s": (end - self.started_at) if (self.started_at and end) else None,
-            "error": self.error, "result": self.result if with_result else None,
+            "error": self.error,
+            "result": self.result if with_result else None,
         }
 
 
@@ -219,8 +225,12 @@ class RequestPool:
             with self._lock:
                 self._active -= 1
 
-    async def run(self, fn: Callable[[WorkContext], Any], is_disconnected: Callable[[], Awaitable[bool]] | None = None,
-                  poll_s: float = 0.1) -> Any:
+    async def run(
+        self,
+        fn: Callable[[WorkContext], Any],
+        is_disconnected: Callable[[], Awaitable[bool]] | None = None,
+        poll_s: float = 0.1,
+    ) -> Any:
         ctx = WorkContext()
         with self._lock:
             self._active += 1

@@ -40,8 +40,9 @@ class Limits:
     def check_envelope(self, samples: int, horizon_s: float | None = None) -> None:
         """ParameterError naming the field when a request exceeds this server's bounds."""
         if samples > self.max_samples:
-            raise ParameterError("samples", f"must be <= {self.max_samples} on this server (NEARLIMITS_MAX_SAMPLES), "
-                                            f"got {samples}")
+            raise ParameterError(
+                "samples", f"must be <= {self.max_samples} on this server (NEARLIMITS_MAX_SAMPLES), got {samples}"
+            )
         if horizon_s is not None and horizon_s > self.max_horizon_s:
             raise ParameterError("horizon_s", f"must be <= {self.max_horizon_s:g} s on this server, got {horizon_s:g}")
 
@@ -66,10 +67,19 @@ class Runtime:
     fitter: Callable[..., Any] = fit_approximation
 
     @classmethod
-    def create(cls, data_dir: Path | str | None = None, *, limits: Limits | None = None, workers: int = 2,
-               max_pending_jobs: int = 16, max_kept_jobs: int = 200, cache_size: int = 32,
-               sampler: Sampler = sample_envelope, closed_loop: Callable[..., Any] = closed_loop_drive,
-               fitter: Callable[..., Any] = fit_approximation) -> Runtime:
+    def create(
+        cls,
+        data_dir: Path | str | None = None,
+        *,
+        limits: Limits | None = None,
+        workers: int = 2,
+        max_pending_jobs: int = 16,
+        max_kept_jobs: int = 200,
+        cache_size: int = 32,
+        sampler: Sampler = sample_envelope,
+        closed_loop: Callable[..., Any] = closed_loop_drive,
+        fitter: Callable[..., Any] = fit_approximation,
+    ) -> Runtime:
         """A runtime keeping uploads in ``data_dir/tracks`` and job results in ``data_dir/jobs``
         (None: nothing on disk, no uploads)."""
         root = Path(data_dir) if data_dir is not None else None
@@ -77,9 +87,13 @@ class Runtime:
         return cls(
             limits=limits or Limits(),
             jobs=JobManager(workers, max_pending_jobs, max_kept_jobs, results_dir=root / "jobs" if root else None),
-            requests=RequestPool(workers), cache=cache, envelopes=Envelopes(cache, sampler),
-            tracks=TrackStore(root / "tracks" if root else None), replays=ReplayRegistry(),
-            closed_loop=closed_loop, fitter=fitter,
+            requests=RequestPool(workers),
+            cache=cache,
+            envelopes=Envelopes(cache, sampler),
+            tracks=TrackStore(root / "tracks" if root else None),
+            replays=ReplayRegistry(),
+            closed_loop=closed_loop,
+            fitter=fitter,
         )
 
     @property
@@ -107,6 +121,7 @@ class Runtime:
 
     def submit_drive(self, inputs: drives.DriveInputs) -> Job:
         """A drive job; its replay joins the registry when it succeeds. QueueFull when the queue is full."""
+
         def work(ctx: WorkContext) -> dict[str, Any]:
             result = drives.drive(inputs, ctx, self.closed_loop)
             self._keep_replays(ctx, inputs, [result])
@@ -116,6 +131,7 @@ class Runtime:
 
     def submit_compare(self, inputs: drives.DriveInputs) -> Job:
         """A job driving the same run with both planners; both replays join the registry."""
+
         def work(ctx: WorkContext) -> dict[str, Any]:
             result = drives.compare(inputs, ctx, self.closed_loop)
             self._keep_replays(ctx, inputs, list(result["runs"].values()))
@@ -124,8 +140,12 @@ class Runtime:
         return self.jobs.submit("compare", work)
 
     # -- request-scoped work ------------------------------------------------------------------
-    async def cached_request(self, key: Hashable, work: Callable[[WorkContext], Any],
-                             is_disconnected: Callable[[], Awaitable[bool]] | None = None):
+    async def cached_request(
+        self,
+        key: Hashable,
+        work: Callable[[WorkContext], Any],
+        is_disconnected: Callable[[], Awaitable[bool]] | None = None,
+    ):
         """(result, cached) of a request-scoped computation: from the cache, else ``work(ctx)`` run
         in the request pool and cached; None when the client disconnected (the work was cancelled)."""
         result = self.cache.get(key)

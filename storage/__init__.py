@@ -17,7 +17,22 @@ from .formats import (
 from .tracks import TRACK_ID_PATTERN, TrackStore, UnknownTrack, load_track
 
 __all__ = [
-    "data_path", "read_json", "read_text", "write_bytes", "write_json", "write_npz", "write_text",
-    "DEFAULT_TRACK", "default_obstacles", "load_approximation", "load_obstacles", "load_vehicle", "read_track_file",
-    "save_vehicle", "TRACK_ID_PATTERN", "TrackStore", "UnknownTrack", "load_track",
+    "data_path",
+    "read_json",
+    "read_text",
+    "write_bytes",
+    "write_json",
+    "write_npz",
+    "write_text",
+    "DEFAULT_TRACK",
+    "default_obstacles",
+    "load_approximation",
+    "load_obstacles",
+    "load_vehicle",
+    "read_track_file",
+    "save_vehicle",
+    "TRACK_ID_PATTERN",
+    "TrackStore",
+    "UnknownTrack",
+    "load_track",
 ]

@@ -10,9 +10,18 @@ SMALL = 500
 
 
 def make_settings(tmp_path, **overrides) -> Settings:
-    values = dict(enable_viewer=False, data_dir=tmp_path, max_samples=20_000, json_max_samples=5_000,
-                  max_laps=2, max_upload_bytes=200_000, enable_debug_routes=True, worker_count=2,
-                  max_pending_jobs=4, cache_size=16)
+    values = dict(
+        enable_viewer=False,
+        data_dir=tmp_path,
+        max_samples=20_000,
+        json_max_samples=5_000,
+        max_laps=2,
+        max_upload_bytes=200_000,
+        enable_debug_routes=True,
+        worker_count=2,
+        max_pending_jobs=4,
+        cache_size=16,
+    )
     values.update(overrides)
     return Settings(**values)
 

@@ -39,12 +39,15 @@ def test_paper_approximation_covers_most_samples_a_shrunken_one_does_not(client)
     assert again["cached"] is True and again["coverage"] == q["coverage"]
 
 
-@pytest.mark.parametrize("change, field", [
-    ({"b": [15.3, 15.3, 9.9, 9.9, 5.1, -5.1]}, "approximation.b"),
-    ({"A": [[1.0, 2.0]]}, "approximation.A"),
-    ({"alpha": 0.0}, "approximation.alpha"),
-    ({"ax_min": [5.0], "ax_max": [1.0]}, "approximation.ax_min_coeffs"),
-])
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"b": [15.3, 15.3, 9.9, 9.9, 5.1, -5.1]}, "approximation.b"),
+        ({"A": [[1.0, 2.0]]}, "approximation.A"),
+        ({"alpha": 0.0}, "approximation.alpha"),
+        ({"ax_min": [5.0], "ax_max": [1.0]}, "approximation.ax_min_coeffs"),
+    ],
+)
 def test_malformed_approximation_is_422_naming_the_field(client, change, field):
     approx = paper_approximation().to_dict() | change
     r = client.post("/api/approximation/quality", json={**QUALITY, "approximation": approx})
@@ -52,12 +55,15 @@ def test_malformed_approximation_is_422_naming_the_field(client, change, field):
     assert any(k.startswith(field.split("_coeffs")[0]) for k in field_errors(r)), field_errors(r)
 
 
-@pytest.mark.parametrize("body, field", [
-    ({"v_min": 30.0, "v_max": 10.0}, "v_max"),
-    ({"speeds": 1}, "speeds"),
-    ({"samples": 10**7}, "samples"),
-    ({"samples": 50_000}, "samples"),
-])
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        ({"v_min": 30.0, "v_max": 10.0}, "v_max"),
+        ({"speeds": 1}, "speeds"),
+        ({"samples": 10**7}, "samples"),
+        ({"samples": 50_000}, "samples"),
+    ],
+)
 def test_fit_bounds(client, body, field):
     r = client.post("/api/approximation/fit", json=body)
     assert r.status_code == 422 and field in field_errors(r)

@@ -70,12 +70,15 @@ def test_vehicle_validate_normalises_and_fills_defaults(client):
     assert p["steer_max_rad"] == pytest.approx(0.3490658503988659)
 
 
-@pytest.mark.parametrize("body, field, words", [
-    ({"mass_kg": -5.0}, "vehicle.mass_kg", "[50, 50000]"),
-    ({"mass_kgg": 1000.0}, "vehicle.mass_kgg", "unknown vehicle field"),
-    ({"steer_max_deg": 90.0}, "vehicle.steer_max_deg", "60"),
-    ({"torque_front_max_nm": 0.0}, "vehicle.torque_front_max_nm", "driven"),
-])
+@pytest.mark.parametrize(
+    "body, field, words",
+    [
+        ({"mass_kg": -5.0}, "vehicle.mass_kg", "[50, 50000]"),
+        ({"mass_kgg": 1000.0}, "vehicle.mass_kgg", "unknown vehicle field"),
+        ({"steer_max_deg": 90.0}, "vehicle.steer_max_deg", "60"),
+        ({"torque_front_max_nm": 0.0}, "vehicle.torque_front_max_nm", "driven"),
+    ],
+)
 def test_vehicle_validate_rejects_with_field_and_bound(client, body, field, words):
     r = client.post("/api/vehicles/validate", json=body)
     assert r.status_code == 422

@@ -68,12 +68,15 @@ def test_upload_is_validated_stored_under_a_server_name_and_listed(client, data_
     assert again["length_m"] == pytest.approx(d["length_m"])
 
 
-@pytest.mark.parametrize("content, status, words", [
-    ("x,y\n1,2\n", 422, "column"),
-    ("1,2,3,4\n5,6,7,8\n", 422, "too few"),
-    (b"\xff\xfe\x00bad", 422, "UTF-8"),
-    ("0,0,5,5\n" * 30_000, 413, "200000 bytes"),
-])
+@pytest.mark.parametrize(
+    "content, status, words",
+    [
+        ("x,y\n1,2\n", 422, "column"),
+        ("1,2,3,4\n5,6,7,8\n", 422, "too few"),
+        (b"\xff\xfe\x00bad", 422, "UTF-8"),
+        ("0,0,5,5\n" * 30_000, 413, "200000 bytes"),
+    ],
+)
 def test_bad_uploads_are_rejected_and_not_stored(client, data_dir, content, status, words):
     before = set((data_dir / "tracks").glob("*")) if (data_dir / "tracks").exists() else set()
     r = client.post("/api/tracks", files={"file": ("t.csv", content, "text/csv")})

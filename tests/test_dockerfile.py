@@ -20,7 +20,7 @@ LINES = [ln.strip() for ln in TEXT.replace("\\\n", " ").splitlines() if ln.strip
 
 
 def instructions(name: str) -> list[str]:
-    return [ln[len(name):].strip() for ln in LINES if ln.upper().startswith(name + " ")]
+    return [ln[len(name) :].strip() for ln in LINES if ln.upper().startswith(name + " ")]
 
 
 def test_hadolint_passes():

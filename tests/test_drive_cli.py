@@ -59,8 +59,18 @@ def test_drive_writes_metrics_and_replay(tmp_path):
     p = _run("drive", "--planner", "2di", "--segment-m", 150, "--out", out, "--quiet")
     assert p.returncode == 0, p.stderr
     m = json.loads(out.read_text())
-    for key in ("lap_time_s", "completed", "track_violations", "collisions", "solver_failures", "missed_deadlines",
-                "rms_lateral_error_m", "max_lateral_error_m", "max_lateral_accel_mps2", "replay_path"):
+    for key in (
+        "lap_time_s",
+        "completed",
+        "track_violations",
+        "collisions",
+        "solver_failures",
+        "missed_deadlines",
+        "rms_lateral_error_m",
+        "max_lateral_error_m",
+        "max_lateral_accel_mps2",
+        "replay_path",
+    ):
         assert key in m
     assert set(m["solve_time_ms"]) >= {"median", "p95", "max"}
     assert m["completed"] and m["distance_m"] == pytest.approx(150.0)

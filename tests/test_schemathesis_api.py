@@ -47,10 +47,18 @@ class _FakeFit:
         return {}
 
 
-APP = make_app(tempfile.mkdtemp(prefix="nearlimits-schemathesis-"),
-               functions={"sampler": _fake_sampler, "closed_loop": lambda *a, **k: _FakeDrive(),
-                          "fitter": lambda *a, **k: _FakeFit()},
-               max_samples=300, json_max_samples=300, max_pending_jobs=8, enable_debug_routes=False)
+APP = make_app(
+    tempfile.mkdtemp(prefix="nearlimits-schemathesis-"),
+    functions={
+        "sampler": _fake_sampler,
+        "closed_loop": lambda *a, **k: _FakeDrive(),
+        "fitter": lambda *a, **k: _FakeFit(),
+    },
+    max_samples=300,
+    json_max_samples=300,
+    max_pending_jobs=8,
+    enable_debug_routes=False,
+)
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
 

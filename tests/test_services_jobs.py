@@ -20,8 +20,11 @@ def test_job_results_are_written_under_data_dir(tmp_path):
         if job.status == "succeeded":
             break
         time.sleep(0.01)
-    assert read_json(tmp_path / f"{job.id}.json", "job") == {"id": job.id, "kind": "x",
-                                                               "result": {"answer": 42, "job": job.id}}
+    assert read_json(tmp_path / f"{job.id}.json", "job") == {
+        "id": job.id,
+        "kind": "x",
+        "result": {"answer": 42, "job": job.id},
+    }
     assert [j.id for j in jm.list()] == [job.id]
     jm.shutdown()
 

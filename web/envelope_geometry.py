@@ -17,7 +17,6 @@ APSI_BOX_RADPS2 = 40.0
 approximation without a_psi rows, rad/s^2 (far outside the paper's polytope, |a_psi| < 10)."""
 
 
-
 def approximation_halfspaces(approx, vx_mps: float, n_ellipse: int = 72) -> np.ndarray:
     """Half-spaces [n | c] with n . (a_X, a_Y, a_psi) + c <= 0 describing the approximation at v_x.
 
@@ -68,8 +67,6 @@ def approximation_mesh(approx, vx_mps: float, n_ellipse: int = 72) -> tuple[np.n
     remap[used] = np.arange(len(used))
     vertices = corners[used]
     return vertices, _scene.outward_faces(vertices, remap[hull.simplices])
-
-
 
 
 def shadow_polygon(points_2d: np.ndarray) -> np.ndarray:

@@ -32,6 +32,8 @@ DEBOUNCE_S = 0.12
 """Quiet time after the last slider event before sampling starts, s."""
 COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw acceleration")
 """What the point colours show."""
+
+
 def point_colors(samples, mode: str) -> tuple[np.ndarray, str]:
     """uint8 RGB per sample and a legend line (quantity, unit, range) for the chosen mode."""
     accel = np.asarray(samples.accel, dtype=float)

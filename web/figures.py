@@ -24,8 +24,12 @@ _PLANES = (
 )
 
 
-def envelope_figure(groups: Sequence[tuple[str, np.ndarray]], title: str, ellipse: tuple[float, float] | None = None,
-                    kind: str = "concave"):
+def envelope_figure(
+    groups: Sequence[tuple[str, np.ndarray]],
+    title: str,
+    ellipse: tuple[float, float] | None = None,
+    kind: str = "concave",
+):
     """Three stacked panels (the paper's (a), (b), (c)) with one boundary per labelled cloud.
 
     ``kind`` is the boundary (see :func:`nearlimits.core.geometry.boundary_2d`); ``ellipse``
@@ -39,8 +43,13 @@ def envelope_figure(groups: Sequence[tuple[str, np.ndarray]], title: str, ellips
             ax.plot(poly[:, 0], poly[:, 1], color=colour, lw=1.4, label=label)
         if ellipse is not None and cols == (0, 1):
             t = np.linspace(0, 2 * np.pi, 200)
-            ax.plot(ellipse[0] * np.cos(t), ellipse[1] * np.sin(t), "r--", lw=1.2,
-                    label=f"ellipse fit ({ellipse[0]:.2f}, {ellipse[1]:.2f})")
+            ax.plot(
+                ellipse[0] * np.cos(t),
+                ellipse[1] * np.sin(t),
+                "r--",
+                lw=1.2,
+                label=f"ellipse fit ({ellipse[0]:.2f}, {ellipse[1]:.2f})",
+            )
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         ax.set_title(name, fontsize=10)
@@ -72,8 +81,10 @@ def ax_bounds_figure(v_mps, ax_min_sampled, ax_max_sampled, ours, paper):
     v = np.asarray(v_mps, dtype=float)
     grid = np.linspace(v.min(), v.max(), 100)
     fig, axes = plt.subplots(2, 1, figsize=(6.0, 5.0), sharex=True, constrained_layout=True)
-    for ax, sampled, fn, name in ((axes[0], ax_max_sampled, "ax_max", "$a_X^{max}$"),
-                                  (axes[1], ax_min_sampled, "ax_min", "$a_X^{min}$")):
+    for ax, sampled, fn, name in (
+        (axes[0], ax_max_sampled, "ax_max", "$a_X^{max}$"),
+        (axes[1], ax_min_sampled, "ax_min", "$a_X^{min}$"),
+    ):
         ax.plot(v, sampled, "o", color="k", ms=4, label=f"sampled {name}")
         ax.plot(grid, getattr(ours, fn)(grid), "--", color="tab:blue", label="our fit")
         ax.plot(grid, getattr(paper, fn)(grid), ":", color="tab:red", lw=1.6, label="paper's fit")

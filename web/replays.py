@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from nearlimits.core import ParameterError
+from nearlimits.core import NearLimitsError, ParameterError
 from nearlimits.services import ReplayEntry, ReplayRegistry
 
 from . import _scene
@@ -240,7 +240,7 @@ class ReplayStore:
                 return self._tracks[name]
         try:
             tr = self._track_loader(name)
-        except Exception:  # noqa: BLE001 - a missing track only means the replay is drawn on a grid
+        except (NearLimitsError, OSError):  # a missing track only means the replay is drawn on a grid
             tr = None
         with self._lock:
             self._tracks[name] = tr
@@ -269,7 +269,7 @@ class ReplayStore:
         for cb in listeners:
             try:
                 cb()
-            except Exception:  # noqa: BLE001 - one tab's failure must not stop the others' updates
+            except Exception:  # noqa: BLE001 - one tab's failure must not stop the others' updates (a closed tab)
                 pass
         return replay
 

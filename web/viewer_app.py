@@ -12,7 +12,7 @@ import logging
 import threading
 from typing import Any
 
-from nearlimits.core import PRESETS, NearLimitsError, preset
+from nearlimits.core import PRESETS, preset
 from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, Runtime
 
 from .circuit_view import CircuitPanel
@@ -62,10 +62,7 @@ class ViewerApp:
 
     def _track(self, name: str | None):
         """The Track a replay names (a shipped name, an id or a file), through the runtime's store."""
-        try:
-            return self.runtime.tracks.resolve(name)
-        except NearLimitsError:
-            return None
+        return self.runtime.tracks.resolve(name)
 
     def warm_up(self, vehicle: str | None = None, vx_mps: float = 20.0) -> threading.Thread:
         """Sample the default condition once in the background so JIT compilation (a few seconds
@@ -90,11 +87,13 @@ class ViewerApp:
         view = gui.add_dropdown("View", options=VIEWS, initial_value=VIEWS[0])
         env_folder = gui.add_folder("Envelope")
         with env_folder:
-            envelope = EnvelopePanel(gui, client.scene, self.runtime.envelopes, self.vehicles,
-                                     coarse_samples=self.coarse_samples)
+            envelope = EnvelopePanel(
+                gui, client.scene, self.runtime.envelopes, self.vehicles, coarse_samples=self.coarse_samples
+            )
         circ_folder = gui.add_folder("Circuit", visible=False)
-        circuit = CircuitPanel(gui, client.scene, self.replays, visible=False, container=circ_folder,
-                               runtime=self.runtime)
+        circuit = CircuitPanel(
+            gui, client.scene, self.replays, visible=False, container=circ_folder, runtime=self.runtime
+        )
         session = {"client": client, "view": view, "envelope": envelope, "circuit": circuit}
 
         def show(_event=None) -> None:

@@ -46,8 +46,10 @@ def simulate_manoeuvre(
     if stopped.size:
         k = int(stopped[0])
         traj, t = traj[: k + 1], t[: k + 1]
-        note = (f"the car slowed below {V_STOP_MPS} m/s at t = {t[-1]:.3f} s; standstill is outside the model, "
-                "so the run ends there")
+        note = (
+            f"the car slowed below {V_STOP_MPS} m/s at t = {t[-1]:.3f} s; standstill is outside the model, "
+            "so the run ends there"
+        )
     out = {"t": t.tolist()}
     keys = {
         "X": "X",

@@ -21,29 +21,44 @@ async def paper() -> schemas.Approximation:
     return schemas.Approximation(**paper_approximation().to_dict())
 
 
-@router.post("/fit", response_model=schemas.JobCreated, status_code=202,
-             summary="Fit an approximation over a speed sweep (a job: poll GET /api/jobs/{id})",
-             responses={429: {"model": schemas.ErrorResponse}})
+@router.post(
+    "/fit",
+    response_model=schemas.JobCreated,
+    status_code=202,
+    summary="Fit an approximation over a speed sweep (a job: poll GET /api/jobs/{id})",
+    responses={429: {"model": schemas.ErrorResponse}},
+)
 async def fit(req: schemas.FitRequest, runtime: RuntimeDep) -> schemas.JobCreated:
     runtime.limits.check_envelope(req.samples)
     vehicle = resolve_vehicle(req.vehicle)
     speeds = tuple(float(v) for v in np.linspace(req.v_min, req.v_max, req.speeds))
-    job = runtime.jobs.submit("fit", lambda ctx: fits.fit(vehicle, req.samples, req.seed, req.mu, speeds, ctx,
-                                                         runtime.fitter))
+    job = runtime.jobs.submit(
+        "fit", lambda ctx: fits.fit(vehicle, req.samples, req.seed, req.mu, speeds, ctx, runtime.fitter)
+    )
     return schemas.JobCreated(id=job.id, kind=job.kind, status=job.status, url=f"/api/jobs/{job.id}")
 
 
-@router.post("/quality", response_model=schemas.QualityResponse,
-             summary="Share of sampled accelerations an approximation contains (and core.fitting's figures)")
+@router.post(
+    "/quality",
+    response_model=schemas.QualityResponse,
+    summary="Share of sampled accelerations an approximation contains (and core.fitting's figures)",
+)
 async def quality(req: schemas.QualityRequest, request: Request, runtime: RuntimeDep):
     runtime.limits.check_envelope(req.samples)
     vehicle = resolve_vehicle(req.vehicle)
     approx = resolve_approximation(req.approximation.model_dump() if req.approximation is not None else None)
-    key = request_key("quality", {**req.model_dump(exclude={"vehicle", "approximation"}), "vehicle": vehicle.to_dict(),
-                                  "approximation": approx.to_dict()})
+    key = request_key(
+        "quality",
+        {
+            **req.model_dump(exclude={"vehicle", "approximation"}),
+            "vehicle": vehicle.to_dict(),
+            "approximation": approx.to_dict(),
+        },
+    )
     query = EnvelopeQuery(vehicle, req.vx, req.vy, req.mu, req.samples, req.seed)
-    outcome = await runtime.cached_request(key, lambda ctx: fits.quality(query, approx, ctx, runtime.sampler),
-                                           request.is_disconnected)
+    outcome = await runtime.cached_request(
+        key, lambda ctx: fits.quality(query, approx, ctx, runtime.sampler), request.is_disconnected
+    )
     if outcome is None:
         return Response(status_code=499)
     result, cached = outcome

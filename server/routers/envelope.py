@@ -19,54 +19,90 @@ from ..errors import ApiError
 
 router = APIRouter(prefix="/api", tags=["envelope"])
 
-UNITS = {"accelerations": "a_X m/s^2, a_Y m/s^2, a_psi rad/s^2 (ground frame, psi_0 = 0)",
-         "vx": "m/s", "vy": "m/s", "horizon_s": "s"}
+UNITS = {
+    "accelerations": "a_X m/s^2, a_Y m/s^2, a_psi rad/s^2 (ground frame, psi_0 = 0)",
+    "vx": "m/s",
+    "vy": "m/s",
+    "horizon_s": "s",
+}
 
 
 def npz_bytes(result: EnvelopeResult, req: schemas.EnvelopeRequest, cached: bool) -> bytes:
     dtype = np.float32 if req.precision == "float32" else np.float64
-    meta = {"vehicle": result.vehicle, **req.model_dump(exclude={"vehicle", "include_points"}),
-            "summary": {**result.summary(), "cached": cached}, "units": UNITS}
+    meta = {
+        "vehicle": result.vehicle,
+        **req.model_dump(exclude={"vehicle", "include_points"}),
+        "summary": {**result.summary(), "cached": cached},
+        "units": UNITS,
+    }
     buf = io.BytesIO()
-    np.savez(buf, accel=result.accel.astype(dtype), controls=result.controls.astype(dtype),
-             hull_vertices=result.hull_vertices, hull_faces=result.hull_faces.astype(np.int32),
-             meta_json=np.array(json.dumps(meta)))
+    np.savez(
+        buf,
+        accel=result.accel.astype(dtype),
+        controls=result.controls.astype(dtype),
+        hull_vertices=result.hull_vertices,
+        hull_faces=result.hull_faces.astype(np.int32),
+        meta_json=np.array(json.dumps(meta)),
+    )
     return buf.getvalue()
 
 
 @router.post(
-    "/envelope", response_model=schemas.EnvelopeResponse,
+    "/envelope",
+    response_model=schemas.EnvelopeResponse,
     summary="Sample the feasible (a_X, a_Y, a_psi) set from one initial condition",
-    responses={200: {"content": {"application/octet-stream": {}},
-                     "description": "JSON, or with format=npz (or Accept: application/octet-stream) an .npz with "
-                                    "accel, controls, hull_vertices, hull_faces, meta_json"}},
+    responses={
+        200: {
+            "content": {"application/octet-stream": {}},
+            "description": "JSON, or with format=npz (or Accept: application/octet-stream) an .npz with "
+            "accel, controls, hull_vertices, hull_faces, meta_json",
+        }
+    },
 )
 async def envelope(
-    req: schemas.EnvelopeRequest, request: Request, runtime: RuntimeDep,
+    req: schemas.EnvelopeRequest,
+    request: Request,
+    runtime: RuntimeDep,
     format: Literal["json", "npz"] = Query("json", description="npz: binary NumPy archive (for large samples)"),
 ):
     limits = runtime.limits
     limits.check_envelope(req.samples, req.horizon_s)
     want_npz = format == "npz" or "application/octet-stream" in request.headers.get("accept", "")
     if not want_npz and req.include_points and req.samples > limits.json_max_samples:
-        raise ApiError(422, "samples", f"JSON responses hold at most {limits.json_max_samples} points; "
-                       f"ask for format=npz or set include_points=false (got {req.samples})")
-    query = EnvelopeQuery(resolve_vehicle(req.vehicle), req.vx, req.vy, req.mu, req.samples, req.seed,
-                          req.horizon_s, req.precision)
-    outcome = await runtime.cached_request(query, lambda ctx: runtime.envelopes.compute(query, ctx.progress),
-                                           request.is_disconnected)
+        raise ApiError(
+            422,
+            "samples",
+            f"JSON responses hold at most {limits.json_max_samples} points; "
+            f"ask for format=npz or set include_points=false (got {req.samples})",
+        )
+    query = EnvelopeQuery(
+        resolve_vehicle(req.vehicle), req.vx, req.vy, req.mu, req.samples, req.seed, req.horizon_s, req.precision
+    )
+    outcome = await runtime.cached_request(
+        query, lambda ctx: runtime.envelopes.compute(query, ctx.progress), request.is_disconnected
+    )
     if outcome is None:
         return Response(status_code=499)
     result, cached = outcome
     if want_npz:
-        return Response(npz_bytes(result, req, cached), media_type="application/octet-stream",
-                        headers={"Content-Disposition": 'attachment; filename="envelope.npz"'})
+        return Response(
+            npz_bytes(result, req, cached),
+            media_type="application/octet-stream",
+            headers={"Content-Disposition": 'attachment; filename="envelope.npz"'},
+        )
     # Built as a plain dict and encoded once: validating 10^4 x 3 floats through the response
     # model costs more than the cached lookup itself (the schema still documents this shape).
     content = {
-        "vehicle": result.vehicle, "vx": req.vx, "vy": req.vy, "mu": req.mu, "samples": req.samples, "seed": req.seed,
-        "horizon_s": req.horizon_s, "summary": {**result.summary(), "cached": cached},
+        "vehicle": result.vehicle,
+        "vx": req.vx,
+        "vy": req.vy,
+        "mu": req.mu,
+        "samples": req.samples,
+        "seed": req.seed,
+        "horizon_s": req.horizon_s,
+        "summary": {**result.summary(), "cached": cached},
         "hull": {"vertices": result.hull_vertices.tolist(), "faces": result.hull_faces.tolist()},
-        "accelerations": result.accel.tolist() if req.include_points else None, "units": UNITS,
+        "accelerations": result.accel.tolist() if req.include_points else None,
+        "units": UNITS,
     }
     return Response(json.dumps(content, allow_nan=False, separators=(",", ":")), media_type="application/json")

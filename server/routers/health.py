@@ -20,9 +20,19 @@ async def health(runtime: RuntimeDep, settings: SettingsDep, viewer: ViewerDep) 
     queued, running = runtime.jobs.counts()
     s = settings
     return schemas.Health(
-        version=__version__, active_requests=runtime.requests.active, jobs_queued=queued, jobs_running=running,
-        viewer=viewer is not None, capabilities=dict(CAPABILITIES),
-        limits={"max_samples": s.max_samples, "json_max_samples": s.json_max_samples, "max_laps": s.max_laps,
-                "max_horizon_s": s.max_horizon_s, "max_upload_bytes": s.max_upload_bytes,
-                "worker_count": s.worker_count, "max_pending_jobs": s.max_pending_jobs},
+        version=__version__,
+        active_requests=runtime.requests.active,
+        jobs_queued=queued,
+        jobs_running=running,
+        viewer=viewer is not None,
+        capabilities=dict(CAPABILITIES),
+        limits={
+            "max_samples": s.max_samples,
+            "json_max_samples": s.json_max_samples,
+            "max_laps": s.max_laps,
+            "max_horizon_s": s.max_horizon_s,
+            "max_upload_bytes": s.max_upload_bytes,
+            "worker_count": s.worker_count,
+            "max_pending_jobs": s.max_pending_jobs,
+        },
     )
