@@ -11,7 +11,7 @@ import sys
 
 import typer
 
-from .commands import drive, envelope, export, raceline, serve, simulate
+from .commands import check, drive, envelope, export, raceline, serve, simulate
 
 app = typer.Typer(
     name="nearlimits",
@@ -28,7 +28,7 @@ def _root() -> None:
 
 
 # Each module defines ``register(app)``.
-COMMAND_MODULES = (simulate, envelope, drive, raceline, export, serve)
+COMMAND_MODULES = (simulate, envelope, drive, raceline, check, export, serve)
 
 for _module in COMMAND_MODULES:
     _module.register(app)
