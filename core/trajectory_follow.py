@@ -44,6 +44,14 @@ START_SPEED_MIN_MPS = 2.0
 """Lowest start speed, m/s (the 9-DoF model needs a rolling car)."""
 SPEED_FLOOR_MPS = 10.0
 """Speed errors are relative to the planned speed or this, whichever is larger, m/s."""
+SPEED_CORRECTION_MPS = 2.0
+"""Largest speed deficit the controller is asked to make up at once, m/s. Its longitudinal demand is
+the planned a_x plus 2 (m/s^2)/(m/s) times the speed error, and its axle force caps take the load
+transfer of that demand: a car 12 m/s behind a plan asked ~26 m/s^2, the estimated front load fell
+to nothing and the front-driven berline got no drive at all (it cruised at 33 m/s for 200 m of a
+straight, Spielberg race line at 0.85 of the limits, s = 3200 m). In the closed loop every plan
+starts from the measured speed, so the error stays small; here the plan ahead is lowered by the
+deficit beyond this (the achieved speed is still compared with the original plan)."""
 FOLLOW_GAINS = TrackingGains(omega_n_radps=2.4)
 """The tracking controller's gains here: its lateral loop stiffer than the closed loop's 1.6 rad/s,
 which relies on a new plan from the measured state every 0.1 s. Following one fixed reference,
@@ -154,6 +162,11 @@ def simulate(
             break
         lo = int(np.clip(k_car - behind, 0, n_ref - width))
         window = Reference(*(ref[f][lo : lo + width] for f in ("x", "y", "heading", "kappa", "v", "ax"))).stacked()
+        # A car behind the plan's speed sees the plan lowered to within SPEED_CORRECTION_MPS of its
+        # own speed, as a planner replanning from the measured state would hand it (see the constant).
+        deficit = ref["v"][k_car] - state[IVX] - SPEED_CORRECTION_MPS
+        if deficit > 0.0:
+            window[4] = np.maximum(window[4] - deficit, START_SPEED_MIN_MPS)
         _, integral, states, controls, logs = run_period(
             vehicle,
             gains,
@@ -219,5 +232,6 @@ __all__ = [
     "LOST_M",
     "START_SPEED_MIN_MPS",
     "SPEED_FLOOR_MPS",
+    "SPEED_CORRECTION_MPS",
     "FOLLOW_GAINS",
 ]
