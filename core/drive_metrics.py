@@ -30,6 +30,7 @@ Definitions (the keys of ``DriveResult.metrics``):
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -184,7 +185,7 @@ def _progress_metrics(config: DriveConfig, state: LoopState, wall_s: float) -> d
         "cancelled": state.end_reason == "cancelled",
         "end_reason": state.end_reason,
         "lap_time_s": marks[0] if marks else None,
-        "lap_times_s": [float(b - a) for a, b in zip([0.0] + marks[:-1], marks, strict=True)],
+        "lap_times_s": [float(b - a) for a, b in itertools.pairwise([0.0, *marks])],
         "sim_time_s": sim_time,
         "wall_time_s": float(wall_s),
         "sim_speed_ratio": float(sim_time / wall_s) if wall_s > 0 else 0.0,
