@@ -10,7 +10,7 @@ import pytest
 
 from nearlimits.core import NearLimitsError, TrackError
 from nearlimits.core.track import FOLD_LIMIT, Track, parse_tum_csv
-from nearlimits.server.io import data_path, load_obstacles, load_track
+from nearlimits.storage import data_path, load_obstacles, load_track
 
 CIRCUITS = ("Budapest", "Monza", "Silverstone", "Spielberg", "Zandvoort", "Suzuka")
 
