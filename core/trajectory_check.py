@@ -15,8 +15,11 @@ from zero acceleration to the limit unused, u > 1 asks the impossible. Constrain
 (their names in reports):
 
 - ``ellipse``: (a_x / alpha)^2 + (a_y / beta)^2 <= 1, u = sqrt((a_x / alpha)^2 + (a_y / beta)^2);
-- ``ax_min``, ``ax_max``: a_X^min(v) <= a_x <= a_X^max(v) at the local speed (the polynomials as
-  they are, as in the QSS profile), u = max(a_x, 0) / a_X^max(v) and max(-a_x, 0) / -a_X^min(v);
+- ``ax_min``, ``ax_max``: a_X^min(v) <= a_x <= a_X^max(v) at the local speed held inside the
+  approximation's fitted range ``v_range_mps`` (the polynomials are fits over it: the paper's a_X^min
+  quadratic extrapolated to 61 m/s allows 7.4 m/s^2 of braking where the car braked 7.9 m/s^2 in
+  our own closed-loop replay, Spielberg s = 1031 m; the QSS profile and the planners evaluate them
+  unclamped, which is stricter there), u = max(a_x, 0) / a_X^max and max(-a_x, 0) / -a_X^min;
 - ``polytope[i]``: row i of A a <= b, u = max(A_i . a, 0) / b_i;
 - ``braking``: the car's straight-line braking, combined with cornering on an ellipse as in the
   QSS profile: (a_x / B(v))^2 + (a_y / beta)^2 <= 1 while braking (a_x < 0), u = 0 otherwise.
@@ -91,9 +94,9 @@ def usage_matrix(
     v = np.broadcast_to(np.asarray(v_mps, dtype=float), a.shape[:1])
     ap = approximation
     ax, ay = a[:, 0], a[:, 1]
-    # The polynomials' signs are guarded: far outside their fitted speeds they may cross zero.
-    hi = np.maximum(ap.ax_max(v), 1e-6)
-    lo = np.minimum(ap.ax_min(v), -1e-6)
+    v_fit = np.clip(v, *ap.v_range_mps)  # the a_X polynomials are fits over v_range_mps only
+    hi = np.maximum(ap.ax_max(v_fit), 1e-6)  # signs guarded: a custom fit may cross zero
+    lo = np.minimum(ap.ax_min(v_fit), -1e-6)
     cols = [np.hypot(ax / ap.alpha_mps2, ay / ap.beta_mps2), np.maximum(-ax, 0.0) / -lo, np.maximum(ax, 0.0) / hi]
     rows = a @ np.asarray(ap.A).T / np.asarray(ap.b)
     cols.extend(np.maximum(rows, 0.0).T)
