@@ -1,6 +1,6 @@
 """Trajectory checks judge right: trajectories whose answer is known pass or fail where they should.
 
-Cost on 2 shared cores: about 3-4 min (one closed-loop MPC drive of 300 m, a Spielberg lap and a
+Cost on 2 shared cores: about 1-2 min (one closed-loop MPC drive of 300 m, a Spielberg lap and a
 hairpin driven on the 9-DoF car, one small envelope sampling for the hull).
 """
 
