@@ -8,6 +8,8 @@ from pathlib import Path
 
 import typer
 
+from .options import TIRE_HELP, VEHICLE_HELP
+
 
 @contextlib.contextmanager
 def progress_bar(desc: str, enabled: bool):
@@ -38,10 +40,14 @@ def run_check(
     qss_share: float = 1.0,
     closed: bool | None = None,
     progress=None,
+    lateral_limit_m: float = 1.0,
+    speed_tolerance: float = 0.10,
+    tire: Path | None = None,
 ) -> dict:
     """Read the trajectory (and track), check it, write ``out`` (JSON) and the Markdown beside it.
 
-    A race line without speeds gets the QSS profile of ``qss_share`` of the approximation at mu.
+    A race line without speeds gets the QSS profile of ``qss_share`` of the approximation at mu;
+    ``tire``: a .tir file whose tire replaces the vehicle's.
     Returns the report's dict without the per-point arrays, plus the paths written.
     """
     from nearlimits.core.approximation import paper_approximation
@@ -49,7 +55,7 @@ def run_check(
     from nearlimits.storage import load_approximation, load_track, load_vehicle, write_json, write_text
     from nearlimits.storage.timeseries import read_trajectory_file
 
-    car = load_vehicle(vehicle)
+    car = load_vehicle(vehicle, tire)
     approx = load_approximation(approximation) if approximation is not None else paper_approximation()
     data = read_trajectory_file(traj_path)
     if data.speeds == "none":
@@ -57,7 +63,18 @@ def run_check(
     else:
         traj = data.trajectory(closed=closed)
     trk = load_track(track) if track is not None else None
-    report = check_trajectory(traj, car, approx, mu, track=trk, simulate=simulate, hull=hull, progress=progress)
+    report = check_trajectory(
+        traj,
+        car,
+        approx,
+        mu,
+        track=trk,
+        simulate=simulate,
+        hull=hull,
+        progress=progress,
+        lateral_limit_m=lateral_limit_m,
+        speed_tolerance=speed_tolerance,
+    )
     result = report.to_dict()
     result["source"] = {
         "file": str(traj_path),
@@ -87,7 +104,8 @@ def register(app: typer.Typer) -> None:
         track: str | None = typer.Option(
             None, help="TUM racetrack CSV or shipped circuit name: also check the footprint against its edges."
         ),
-        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
         mu: float = typer.Option(1.0, help="Road friction coefficient (0.05 to 1.5)."),
         simulate: bool = typer.Option(True, "--simulate/--no-simulate", help="Also drive it on the 9-DoF car."),
         approximation: Path | None = typer.Option(None, help="Convex approximation JSON (default: the paper's)."),
@@ -102,10 +120,30 @@ def register(app: typer.Typer) -> None:
         closed: bool | None = typer.Option(
             None, "--closed/--open", help="Loop or open segment (default: from the format, or the points' ends)."
         ),
+        lateral_limit: float = typer.Option(1.0, help="Driven: lateral error beyond which it is not followed, m."),
+        speed_tolerance: float = typer.Option(
+            0.10,
+            help="Driven: speed error (share of the planned speed, at least of 10 m/s) beyond which not followed.",
+        ),
     ) -> None:
         """Check a trajectory: the accelerations it asks against the car's limits, and a drive on the 9-DoF car."""
         with progress_bar(f"driving {traj.name}", simulate and sys.stderr.isatty()) as progress:
-            s = run_check(traj, out, track, vehicle, mu, simulate, approximation, hull, qss_share, closed, progress)
+            s = run_check(
+                traj,
+                out,
+                track,
+                vehicle,
+                mu,
+                simulate,
+                approximation,
+                hull,
+                qss_share,
+                closed,
+                progress,
+                lateral_limit,
+                speed_tolerance,
+                tire,
+            )
         w = s["worst_point"]
         drive = s["drive"]
         lost = "" if drive is None or drive["time_lost_s"] is None else f", time lost {drive['time_lost_s']:+.2f} s"
@@ -114,3 +152,5 @@ def register(app: typer.Typer) -> None:
             f"{w['constraint']} at s = {w['s_m']:.1f} m, {len(s['segments'])} segment(s) over 100 % "
             f"({100 * s['over_limit_share']:.1f} % of the lap){lost}; wrote {s['json_path']}, {s['markdown_path']}"
         )
+        for reason in s["reasons"][:5]:
+            typer.echo(f"  - {reason}")
