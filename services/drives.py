@@ -29,7 +29,9 @@ ClosedLoop = Callable[..., Any]
 class DriveInputs:
     """One closed-loop run: circuit, planner, vehicle (None: berline), laps, static obstacles
     (Frenet s_m, n_m, radius_m), the 2DI planner's approximation (None: the paper's), replanning
-    rate (Hz), optional stop after max_time_s (s) or distance_m (m), and road friction mu."""
+    rate (Hz), optional stop after max_time_s (s) or distance_m (m), and road friction mu: one
+    coefficient for the plant's tires and the planner (the 2DI scales its approximation, braking and
+    speed bound to it, the kinematic planner its friction ellipse; issue 10 item 4)."""
 
     track: Track
     planner: str = "2di"
@@ -62,6 +64,7 @@ def drive(
         max_time_s=inputs.max_time_s,
         distance_m=inputs.distance_m,
         mu=inputs.mu,
+        planner_options={"mu": inputs.mu},
         progress=lambda f: ctx.progress(lo + (hi - lo) * float(f)),
         cancel=ctx.cancelled,
     )

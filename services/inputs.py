@@ -1,4 +1,4 @@
-"""Turning what a front end received (a preset name, a JSON object) into validated core values.
+"""Turning what a front end received (a preset name, an uploaded id, a JSON object) into validated core values.
 
 Errors name the field as the request spelled it (``vehicle.mass_kg``, ``approximation.alpha_mps2``)
 so the API's 422 and the viewer's message point at the right thing.
@@ -13,21 +13,59 @@ from typing import Any
 
 import numpy as np
 
-from nearlimits.core import NearLimitsError, ParameterError, VehicleParams, preset
+from nearlimits.core import NearLimitsError, ParameterError, TireParams, VehicleParams, preset
 from nearlimits.core.approximation import ConvexApproximation, paper_approximation
+from nearlimits.storage.formats import with_tire
+from nearlimits.storage.vehicles import VehicleStore
+
+SHIPPED = VehicleStore(None)
+"""Presets and shipped tires, no uploads: what a vehicle or tire id means without a server's store."""
 
 
-def resolve_vehicle(spec: str | Mapping[str, Any] | VehicleParams | None) -> VehicleParams:
-    """A preset name, an object of VehicleParams fields (missing: the berline's), a VehicleParams,
-    or None (the berline) -> validated VehicleParams (errors name 'vehicle.<field>')."""
+def _tire(spec: str | TireParams, store: VehicleStore, field: str) -> TireParams:
+    if isinstance(spec, TireParams):
+        return spec
+    try:
+        return store.tire(spec)
+    except NearLimitsError as exc:
+        raise ParameterError(field, str(exc).removeprefix("tire: ")) from None
+
+
+def resolve_vehicle(
+    spec: str | Mapping[str, Any] | VehicleParams | None,
+    store: VehicleStore | None = None,
+    tire: str | TireParams | None = None,
+) -> VehicleParams:
+    """The one way a front end's vehicle becomes validated VehicleParams.
+
+    ``spec``: a preset name, an uploaded vehicle's id ('v-...', looked up in ``store``), an object
+    of VehicleParams fields (missing: the berline's; its ``"tire"`` may be a tire id), a
+    VehicleParams, or None (the berline). ``tire``: a tire id (a shipped .tir's or an upload's) or
+    TireParams replacing the car's tires. Errors name 'vehicle', 'vehicle.<field>' or 'tire'.
+    """
+    store = SHIPPED if store is None else store
+    vehicle = _vehicle(spec, store)
+    if tire is None:
+        return vehicle
+    label = tire if isinstance(tire, str) else "custom tire"
+    return with_tire(vehicle, _tire(tire, store, "tire"), label)
+
+
+def _vehicle(spec, store: VehicleStore) -> VehicleParams:
     if spec is None:
         return preset("berline")
     if isinstance(spec, VehicleParams):
         return spec
     if isinstance(spec, str):
-        return preset(spec)
+        try:
+            return store.vehicle(spec)
+        except NearLimitsError as exc:
+            raise ParameterError("vehicle", str(exc).removeprefix("vehicle: ")) from None
     try:
-        return VehicleParams.from_dict(dict(spec))
+        values = dict(spec)
+        if isinstance(values.get("tire"), str):
+            values["tire"] = _tire(values["tire"], store, "vehicle.tire")
+        return VehicleParams.from_dict(values)
     except ParameterError as exc:
         field = exc.field if exc.field.startswith("vehicle") else f"vehicle.{exc.field}"
         raise ParameterError(field, exc.reason) from None

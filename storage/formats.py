@@ -1,4 +1,5 @@
-"""The file formats of nearlimits: vehicles, convex approximations, obstacles (JSON) and tracks (TUM CSV).
+"""The file formats of nearlimits: vehicles (JSON, CommonRoad YAML, a .tir tire), convex approximations,
+obstacles (JSON) and tracks (TUM CSV).
 
 Each loader checks what it reads and raises a NearLimitsError / ParameterError naming the file and
 the field, so the command line and the API report a bad file in one line.
@@ -10,29 +11,77 @@ import math
 import os
 from pathlib import Path
 
-from nearlimits.core import ParameterError, VehicleParams, preset
+from nearlimits.core import ParameterError, TireParams, VehicleParams, preset
 from nearlimits.core.approximation import ConvexApproximation
 from nearlimits.core.planners import Obstacle
 from nearlimits.core.track import Track, parse_tum_csv
 
+from .commonroad import read_commonroad
 from .files import data_path, read_json, read_text, write_json
+from .tir import read_tir
 
 DEFAULT_TRACK = "Spielberg"
 """Circuit used when no track is named (shipped in nearlimits/data/tracks, LGPL-3.0, TUM FTM)."""
 
 
-def load_vehicle(spec: str | os.PathLike | None) -> VehicleParams:
-    """A vehicle from a preset name ('berline'), a JSON file path, or None (the berline)."""
+COMMONROAD_SUFFIXES = (".yaml", ".yml")
+"""File endings read as CommonRoad parameter sets by :func:`load_vehicle`."""
+
+
+def load_tire(path: str | os.PathLike) -> TireParams:
+    """The tire of a Pacejka property file (``.tir``, see :mod:`nearlimits.storage.tir`)."""
+    return read_tir(path).tire
+
+
+def with_tire(vehicle: VehicleParams, tire: TireParams, label: str) -> VehicleParams:
+    """``vehicle`` on ``tire`` at all four corners, named "<vehicle> + <label>" (64 characters at most)
+    so results say which tire they were computed with. The wheel radius stays the car's."""
+    return vehicle.replace(tire=tire, name=f"{vehicle.name} + {label}"[:64])
+
+
+def vehicle_from_json(data, folder: Path | None) -> VehicleParams:
+    """A vehicle from our JSON object (``VehicleParams.to_dict`` layout, missing fields: the berline's).
+
+    ``"tire_file": "x.tir"`` names a property file, relative to ``folder`` (the JSON's own), whose
+    tire the car gets; it excludes ``"tire"``. ``folder`` None (an upload) refuses ``tire_file``:
+    a request names no paths. Errors name the field.
+    """
+    if not isinstance(data, dict):
+        raise ParameterError("vehicle", f"must be a JSON object, got {type(data).__name__}")
+    values = dict(data)
+    tire_file = values.pop("tire_file", None)
+    if tire_file is not None:
+        if "tire" in values:
+            raise ParameterError("tire_file", 'give "tire" or "tire_file", not both')
+        if folder is None:
+            raise ParameterError("tire_file", "names a file, which an upload cannot: upload the .tir, name its id")
+        if not isinstance(tire_file, str) or not tire_file.strip():
+            raise ParameterError("tire_file", f"must be a .tir file name, got {tire_file!r}")
+        values["tire"] = load_tire(folder / tire_file)
+    return VehicleParams.from_dict(values)
+
+
+def load_vehicle(spec: str | os.PathLike | None, tire: str | os.PathLike | None = None) -> VehicleParams:
+    """A vehicle from a preset name ('berline', 'bmw_320i'), our JSON file (which may name a
+    ``tire_file``), a CommonRoad parameter set (``.yaml``/``.yml``, :mod:`nearlimits.storage.commonroad`)
+    or None (the berline); ``tire``: a ``.tir`` file whose tire replaces the car's (:func:`with_tire`)."""
     if spec is None:
-        return preset("berline")
-    spec_str = str(spec)
-    if not spec_str.endswith(".json") and not Path(spec_str).exists():
-        return preset(spec_str)
-    data = read_json(spec_str, "vehicle")
-    try:
-        return VehicleParams.from_dict(data)
-    except ParameterError as exc:
-        raise ParameterError(f"{spec_str}: {exc.field}", exc.reason) from None
+        vehicle = preset("berline")
+    else:
+        spec_str = str(spec)
+        p = Path(spec_str)
+        if p.suffix.lower() in COMMONROAD_SUFFIXES:
+            vehicle = read_commonroad(p)[0]
+        elif spec_str.endswith(".json") or p.exists():
+            try:
+                vehicle = vehicle_from_json(read_json(p, "vehicle"), p.parent)
+            except ParameterError as exc:
+                raise ParameterError(f"{spec_str}: {exc.field}", exc.reason) from None
+        else:
+            vehicle = preset(spec_str)
+    if tire is None:
+        return vehicle
+    return with_tire(vehicle, load_tire(tire), Path(tire).stem)
 
 
 def save_vehicle(vehicle: VehicleParams, path: str | os.PathLike) -> Path:
