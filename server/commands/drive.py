@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from .options import MU_HELP, TIRE_HELP, VEHICLE_HELP
 from .progress import progress_bar
 
 PAPER_TABLE_I = {
@@ -43,9 +44,11 @@ def run_compare(
     vehicle=None,
     approximation=None,
     progress_enabled: bool | None = None,
+    mu: float = 1.0,
 ) -> dict:
     """Both planners, without and with obstacles (the compare service, as the API's compare job
-    runs it): Table I (table1.md, table1.json), Figs. 8 and 9, and the four replays."""
+    runs it) on a road of friction ``mu`` (plant and planners): Table I (table1.md, table1.json),
+    Figs. 8 and 9, and the four replays."""
     from nearlimits.services import WorkContext
     from nearlimits.services.drives import DriveInputs, compare
     from nearlimits.storage import default_obstacles, write_json, write_text
@@ -63,6 +66,7 @@ def run_compare(
             obstacles=tuple(obstacles) if with_obstacles else (),
             approximation=approximation,
             distance_m=segment_m,
+            mu=mu,
         )
         with progress_bar(f"both planners, {'obstacles' if with_obstacles else 'clear'}", enabled) as bar:
             result = compare(inputs, WorkContext(on_progress=bar))
@@ -74,8 +78,9 @@ def run_compare(
     md = [
         "# Table I (measured)",
         "",
-        f"Track {track.name}, {scope}, replanning at {first['replan_hz']:g} Hz (deadline {first['deadline_ms']:g} ms), "
-        f"horizon 3 s, step 0.2 s. Lateral error: plant CoM to the executed plan's path.",
+        f"Track {track.name}, {scope}, mu {mu:g}, replanning at {first['replan_hz']:g} Hz "
+        f"(deadline {first['deadline_ms']:g} ms), horizon 3 s, step 0.2 s. "
+        "Lateral error: plant CoM to the executed plan's path.",
         "",
         table1_markdown(rows),
     ]
@@ -90,7 +95,7 @@ def run_compare(
     ]
     write_json(
         out_dir / "table1.json",
-        {"track": track.name, "laps": laps, "segment_m": segment_m, "rows": summary, "paper": PAPER_TABLE_I},
+        {"track": track.name, "laps": laps, "segment_m": segment_m, "mu": mu, "rows": summary, "paper": PAPER_TABLE_I},
     )
     clear = {r["planner"]: r["metrics"] for r in rows if not r["obstacles"]}
     obst = {r["planner"]: r["metrics"] for r in rows if r["obstacles"]}
@@ -120,9 +125,11 @@ def register(app: typer.Typer) -> None:
             None, help="Convex approximation JSON (default: the paper's constants)."
         ),
         replay: Path | None = typer.Option(None, help="Replay log JSON (default: next to --out, <out>.replay.json)."),
-        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
         segment_m: float | None = typer.Option(None, help="Drive this distance (m) instead of whole laps."),
         replan_hz: float = typer.Option(10.0, help="Replanning rate, Hz (its period is the deadline)."),
+        mu: float = typer.Option(1.0, help=MU_HELP),
         quiet: bool = typer.Option(False, help="No progress bar."),
     ) -> None:
         """Drive the 9-DoF car round a circuit with an MPC planner; write metrics and a replay log."""
@@ -133,12 +140,12 @@ def register(app: typer.Typer) -> None:
 
         _check_planner(planner)
         _check_laps(laps)
-        car = load_vehicle(vehicle)
+        car = load_vehicle(vehicle, tire)
         trk = load_track(track)
         obs = load_obstacles(obstacles) if obstacles is not None else ()
         approx = load_approximation(approximation) if approximation is not None else None
         replay_path = replay if replay is not None else out.with_name(out.stem + ".replay.json")
-        inputs = DriveInputs(trk, planner, car, laps, obs, approx, replan_hz, distance_m=segment_m)
+        inputs = DriveInputs(trk, planner, car, laps, obs, approx, replan_hz, distance_m=segment_m, mu=mu)
         with progress_bar(f"{planner} on {trk.name}", not quiet and sys.stderr.isatty()) as bar:
             res = run_drive(inputs, WorkContext(on_progress=bar))
         write_json(replay_path, res["replay"])
@@ -170,15 +177,19 @@ def register(app: typer.Typer) -> None:
             None, help="Obstacles JSON (default: the shipped file for the track, or 3 on the centreline)."
         ),
         approximation: Path | None = typer.Option(None, help="Convex approximation JSON for the 2DI planner."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
+        mu: float = typer.Option(1.0, help=MU_HELP),
         quiet: bool = typer.Option(False, help="No progress bars."),
     ) -> None:
         """Both planners with and without obstacles: the paper's Table I and Figs. 8-9."""
         from nearlimits.core import ParameterError
-        from nearlimits.storage import load_approximation, load_obstacles, load_track
+        from nearlimits.storage import load_approximation, load_obstacles, load_track, load_vehicle
 
         _check_laps(laps)
         if segment_m is not None and not (math.isfinite(segment_m) and segment_m >= 50.0):
             raise ParameterError("segment-m", f"must be at least 50 m, got {segment_m}")
+        car = load_vehicle(vehicle, tire)
         trk = load_track(track)
         obs = load_obstacles(obstacles) if obstacles is not None else None
         approx = load_approximation(approximation) if approximation is not None else None
@@ -188,8 +199,10 @@ def register(app: typer.Typer) -> None:
             laps=laps,
             segment_m=segment_m,
             obstacles=obs,
+            vehicle=car,
             approximation=approx,
             progress_enabled=False if quiet else None,
+            mu=mu,
         )
         for r in result["rows"]:
             m = r["metrics"]

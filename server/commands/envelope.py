@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from .options import TIRE_HELP, VEHICLE_HELP
 from .progress import progress_bar
 
 
@@ -135,7 +136,8 @@ def register(app: typer.Typer) -> None:
         samples: int = typer.Option(100_000, help="Number of sampled controls (1 to 10^7)."),
         seed: int = typer.Option(0, help="Seed of the control draw (same seed, same samples)."),
         horizon: float = typer.Option(0.1, help="Time each control is held, s (0.01 to 1)."),
-        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
         out: Path = typer.Option(
             ...,
             help="Output .npz: accel (N x 3: a_X, a_Y m/s^2, a_psi rad/s^2), "
@@ -149,7 +151,7 @@ def register(app: typer.Typer) -> None:
         from nearlimits.core.envelope import sample_envelope
         from nearlimits.storage import load_vehicle, write_npz
 
-        car = load_vehicle(vehicle)
+        car = load_vehicle(vehicle, tire)
         _check_samples(samples)
         with progress_bar("sampling", samples >= 20_000) as progress:
             s = sample_envelope(
@@ -175,7 +177,8 @@ def register(app: typer.Typer) -> None:
 
     @app.command()
     def fit(
-        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
         samples: int = typer.Option(100_000, help="Samples per condition (the paper: 10^5)."),
         seed: int = typer.Option(0, help="Seed of the control draw."),
         mu: float = typer.Option(1.0, help="Road friction coefficient of the fit (0.05 to 1.5)."),
@@ -198,7 +201,7 @@ def register(app: typer.Typer) -> None:
         from nearlimits.core.fitting import fit_approximation, ggv_csv
         from nearlimits.storage import load_vehicle, write_json, write_text
 
-        car = load_vehicle(vehicle)
+        car = load_vehicle(vehicle, tire)
         _check_samples(samples)
         _check_workers(workers)
         with progress_bar("sweeping") as progress:
@@ -228,14 +231,15 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., help="Output directory for fig2..fig7 PNGs, approximation.json and ggv.csv."),
         samples: int = typer.Option(100_000, help="Samples per condition (the paper: 10^5; Fig. 5 uses 10^4)."),
         seed: int = typer.Option(0, help="Seed of the control draw."),
-        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
         workers: int = typer.Option(2, help="Local worker processes (1 = in this process)."),
         dask: str | None = typer.Option(None, help="Dask scheduler address: run the sweep there."),
     ) -> None:
         """Regenerate the paper's Figs. 2-7 (and the fit behind Figs. 6-7)."""
         from nearlimits.storage import load_vehicle
 
-        car = load_vehicle(vehicle)
+        car = load_vehicle(vehicle, tire)
         _check_samples(samples)
         _check_workers(workers)
         with progress_bar("sweeping") as progress:

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import typer
 
+from .options import TIRE_HELP, VEHICLE_HELP
+
 
 def simulate_manoeuvre(
     vehicle,
@@ -104,14 +106,15 @@ def register(app: typer.Typer) -> None:
         tr: float = typer.Option(0.0, help="Torque on each rear wheel, N m (brakes: [T_min, 0] for the berline)."),
         steer: float = typer.Option(0.0, help="Front steering angle, degrees (positive left)."),
         duration: float = typer.Option(..., help="Manoeuvre length, s (up to 60)."),
-        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
         out: Path = typer.Option(..., help="Output JSON file."),
         single: bool = typer.Option(False, "--float32", help="Integrate in float32 instead of float64."),
     ) -> None:
         """Run one constant-control manoeuvre from the paper's initial state and write the trajectory."""
         from nearlimits.storage import load_vehicle, write_json
 
-        car = load_vehicle(vehicle)
+        car = load_vehicle(vehicle, tire)
         result = simulate_manoeuvre(car, vx, vy, mu, tf, tr, steer, duration, double=not single)
         write_json(out, result)
         last = -1
