@@ -21,7 +21,7 @@ from nearlimits.services import Limits, Runtime
 
 from . import schemas
 from .errors import install_error_handlers
-from .routers import approximation, envelope, health, jobs, tracks, vehicles
+from .routers import approximation, checks, envelope, health, jobs, racelines, tracks, vehicles
 from .settings import Settings
 from .viewer import attach_viewer
 
@@ -85,7 +85,7 @@ def create_app(settings: Settings | None = None, runtime: Runtime | None = None)
     app.state.runtime = runtime
     app.state.viewer = None
     install_error_handlers(app)
-    for module in (health, vehicles, envelope, approximation, tracks, jobs):
+    for module in (health, vehicles, envelope, approximation, tracks, jobs, racelines, checks):
         app.include_router(module.router)
 
     static = _static_dir()

@@ -276,3 +276,77 @@ class JobSummary(BaseModel):
     status: JobState
     progress: float = Field(..., ge=0.0, le=1.0)
     created_at: float = Field(..., description="Unix time, s.")
+
+# ---------------------------------------------------------------- race lines and trajectory checks
+class RaceLineRequest(_Request):
+    """A race line as a job (``nearlimits raceline``'s options)."""
+
+    track: str = Field("spielberg", pattern=TRACK_ID_PATTERN, description="Track id from GET /api/tracks.")
+    vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
+    approximation: Approximation | None = Field(None, description="The grip limits (null: the paper's constants).")
+    method: Literal["mincurv", "mintime"] = Field(
+        "mincurv", description="mincurv: minimum-curvature QP; mintime: minimum-time OCP on the 2DI."
+    )
+    mu: float | None = Field(
+        None, ge=0.05, le=1.5, description="Road friction coefficient (null: the approximation's own)."
+    )
+    margin_m: float = Field(0.15, ge=0.0, le=5.0, description="Kept between the tires and each track edge, m.")
+    step_m: float = Field(4.0, ge=1.0, le=20.0, description="Grid step of the minimum-time OCP, m.")
+
+
+class CheckRequest(_Request):
+    """A trajectory check as a job (``nearlimits check``'s options), the file given as text."""
+
+    text: str = Field(
+        ...,
+        min_length=1,
+        description="The trajectory file's text: TUM traj_race CSV, x_m,y_m race line, time series CSV/JSON "
+        "(t_s, x_m, y_m[, psi_rad, vx_mps]) or a drive's replay JSON (size bound: NEARLIMITS_MAX_UPLOAD_BYTES).",
+    )
+    filename: str = Field("trajectory", max_length=128, description="Name the report and errors use.")
+    track: str | None = Field(
+        None, pattern=TRACK_ID_PATTERN, description="Track id: also check the footprint against its edges."
+    )
+    vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
+    approximation: Approximation | None = Field(None, description="The grip limits (null: the paper's constants).")
+    mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient.")
+    simulate: bool = Field(True, description="Also drive it on the 9-DoF car with the tracking controller.")
+    hull: bool = Field(False, description="Also compare with sampled envelopes' hulls (one per 5 m/s speed bin).")
+    qss_share: float = Field(
+        1.0, ge=0.1, le=1.0, description="Race lines without speeds: QSS profile at this share of the limits."
+    )
+    closed: bool | None = Field(None, description="Loop (true) or open segment (false); null: from the format.")
+
+
+# ---------------------------------------------------------------- vehicle and tire files (uploads)
+class VehicleListItem(VehicleSummary):
+    id: str = Field(..., description="What a request's vehicle field takes: a preset's name or an upload's 'v-...'.")
+    source: Literal["preset", "uploaded"]
+
+
+class VehicleFileDetail(VehicleDetail):
+    id: str = Field(..., description="A preset's name or an upload's 'v-...' id.")
+    source: Literal["preset", "uploaded"]
+    format: Literal["preset", "json", "commonroad"] = Field(..., description="What the vehicle was read from.")
+    unused: list[str] = Field([], description="Keys of the file the 9-DoF model has no counterpart for.")
+    notes: list[str] = Field([], description="What the import assumed (e.g. CommonRoad's tire file merged in).")
+
+
+class TireSummary(BaseModel):
+    id: str = Field(..., description="What a request's tire field takes: a shipped file's stem or an upload's 't-...'.")
+    name: str
+    source: Literal["shipped", "uploaded"]
+    fz_nominal_n: float = Field(..., description="FNOMIN, the nominal wheel load, N.")
+    unloaded_radius_m: float = Field(..., description="UNLOADED_RADIUS, m.")
+    peak_mu_x: float = Field(..., description="Peak longitudinal friction |F_x|max / F_z at FNOMIN, mu = 1.")
+    peak_mu_y: float = Field(..., description="Peak lateral friction |F_y|max / F_z at FNOMIN, mu = 1.")
+
+
+class TireDetail(TireSummary):
+    params: dict[str, float] = Field(
+        ..., description="All TireParams fields (SI units, MF coefficients as in the .tir)."
+    )
+    fittyp: int | None = Field(None, description="FITTYP of the file (6, 21: MF 5.2; 61, 62: MF 6.1/6.2).")
+    tyreside: str | None = Field(None, description="TYRESIDE of the file (a RIGHT one is stored mirrored).")
+    unused: list[str] = Field([], description="SECTION.KEY entries with a value the force model ignores.")
+    notes: list[str] = Field([], description="What the import assumed.")

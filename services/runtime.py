@@ -23,6 +23,7 @@ from . import drives
 from .cache import ResultCache
 from .envelopes import Envelopes, Sampler
 from .jobs import ClientGone, Job, JobManager, RequestPool, WorkContext
+from .racelines import RaceLineRegistry
 from .replays import ReplayRegistry
 
 
@@ -65,6 +66,8 @@ class Runtime:
     replays: ReplayRegistry
     closed_loop: Callable[..., Any] = closed_loop_drive
     fitter: Callable[..., Any] = fit_approximation
+    racelines: RaceLineRegistry = dataclasses.field(default_factory=RaceLineRegistry)
+    """Finished race lines and checked trajectories, for the viewer to draw."""
 
     @classmethod
     def create(

@@ -13,33 +13,23 @@ METHODS = ("mincurv", "mintime")
 def compute_raceline(track, vehicle, approximation, method: str = "mincurv", mu: float | None = None,
                      margin_m: float = 0.15, step_m: float = 4.0):
     """The race line of ``track`` for ``vehicle`` (``method`` 'mincurv' or 'mintime') on a road of
-    friction ``mu`` (None: the approximation's own), with the centreline's QSS lap for comparison."""
-    from nearlimits.core import ParameterError
-    from nearlimits.core.raceline import centreline, min_curvature_line
-    from nearlimits.core.raceline_mintime import min_time_line
-    from nearlimits.core.speed_profile import grip_limits
+    friction ``mu`` (None: the approximation's own), with the centreline's QSS lap for comparison:
+    ``services.racelines.compute_line``, the API job's computation."""
+    from nearlimits.services.racelines import RaceLineInputs, compute_line
 
-    if method not in METHODS:
-        raise ParameterError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
-    limits = grip_limits(approximation, vehicle, mu)
-    line = min_curvature_line(track, vehicle, limits, margin_m=margin_m)
-    if method == "mintime":
-        line = min_time_line(track, vehicle, limits, margin_m=margin_m, step_m=step_m, warm=line)
-    return line, centreline(track, limits)
+    return compute_line(RaceLineInputs(track, vehicle, approximation, method, mu, margin_m, step_m))
 
 
 def write_outputs(out: Path, line, base, track_name: str, vehicle_name: str) -> Path:
     """Write the TUM CSV at ``out`` and the JSON summary beside it (same name, .json); returns the JSON path."""
     from nearlimits.core import ParameterError
-    from nearlimits.storage import write_json
-    from nearlimits.storage.trajectory import from_race_line, write_race_trajectory
+    from nearlimits.services.racelines import csv_text
+    from nearlimits.storage import write_json, write_text
 
     out = Path(out)
     if out.suffix.lower() != ".csv":
         raise ParameterError("out", f"must be a .csv file (the JSON summary goes beside it), got {str(out)!r}")
-    comment = (f"nearlimits {line.method} race line, {track_name}, {vehicle_name}, mu {line.mu:g}, "
-               f"QSS lap {line.lap_time_s:.3f} s")
-    write_race_trajectory(out, from_race_line(line), (comment, ""))
+    write_text(out, csv_text(line, track_name, vehicle_name))  # the API job's CSV, byte for byte
     summary = line.summary()
     summary.update(track=track_name, vehicle=vehicle_name, centreline_lap_time_s=base.lap_time_s,
                    trajectory_csv=out.name, heading_convention="psi_rad in the CSV: 0 = north (+y), counter-clockwise")
