@@ -15,12 +15,17 @@ How it is computed (and why):
 - ``w`` is orthogonal to 1 and t, so subtracting v_x0 t_k from X_k leaves c_2 unchanged; it is done
   to keep the summed values small (X reaches v_x0 T = 4 m at 40 m/s, the quadratic part only
   ~0.5 m), which matters in float32.
-- Samples are integrated in batches of one fixed size (the last batch is padded), so a condition
-  compiles one XLA program; the jitted function is cached per (vehicle, substeps, dtype, batch,
-  steps, dt) and later calls in the same process pay no compile time.
+- Samples are integrated in batches of a few fixed sizes (the last batch is padded), so a condition
+  compiles one XLA program; the jitted function is cached per (vehicle without its name, substeps,
+  dtype, batch, steps, dt) and later calls pay no compile time (nor a later process: the persistent
+  cache of ``core._jit_cache``). v_x0, v_y0 and mu are inputs, not constants: a new condition of a
+  vehicle reuses its program; renaming a vehicle does not compile anew.
 - The number of RK4 sub-steps per 1 ms step is static: :func:`substeps_for_speed` at the slowest
   wheel speed the horizon can reach (v_x0 cos(delta_max) minus 1.5 g T of braking), so the stiff
-  wheel-spin mode stays inside RK4's stability region for every sampled control.
+  wheel-spin mode stays inside RK4's stability region for every sampled control, rounded up to a
+  power of two (:func:`substep_bucket`) so that all speeds share a few programs (1, 2, 4 sub-steps
+  over the viewer's 5-40 m/s). More sub-steps than the stability bound asks for only cost time:
+  each sub-step has |lambda| h further inside RK4's stability region and a smaller truncation error.
 - Controls are drawn with ``jax.random`` from ``seed`` in blocks of ``_DRAW_BLOCK`` (block i uses
   ``fold_in(PRNGKey(seed), i)``): the same seed gives the same controls whatever the batch size,
   and the first k samples of a large draw are the samples of a draw of k. Sample i depends only on
@@ -47,7 +52,7 @@ import numpy as np
 
 from ._errors import ParameterError, check_number
 from ._parallel import batched_map
-from .model import V_STOP_MPS, check_speeds, initial_state, step, substeps_for_speed
+from .model import MAX_SUBSTEPS, V_STOP_MPS, check_speeds, initial_state, step, substeps_for_speed
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
 MU_RANGE = (0.05, 1.5)
@@ -66,6 +71,8 @@ _UNROLL_SUBSTEPS = 2
 """Up to this many RK4 sub-steps are unrolled in the compiled step; more run in a fori_loop."""
 _DRAW_BLOCK = 4096
 """Controls drawn per PRNG fold (independent of BATCH_SIZE, so batching never changes samples)."""
+_KEY_NAME = "compiled"
+"""The name every vehicle carries in the compile cache's key (see :func:`compile_key`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,8 +128,6 @@ def fit_accelerations(t_s: np.ndarray, traj: np.ndarray) -> np.ndarray:
     return 2.0 * np.polynomial.polynomial.polyfit(t - t[0], y, 2)[2]
 
 
-
-
 def check_condition(vx_mps, vy_mps=0.0, mu=1.0, n_samples=1, horizon_s=0.1, dt_s=1e-3, dtype="float32") -> None:
     """Validate sampler arguments; raises StateError / ParameterError naming the bound."""
     check_speeds(vx_mps, vy_mps)
@@ -139,18 +144,33 @@ def check_condition(vx_mps, vy_mps=0.0, mu=1.0, n_samples=1, horizon_s=0.1, dt_s
         raise ParameterError("dtype", f"must be 'float32' or 'float64', got {dtype!r}")
 
 
+def substep_bucket(substeps: int) -> int:
+    """The power of two >= ``substeps`` (at most MAX_SUBSTEPS, itself a power of two): the sub-step
+    counts the sampler compiles for, so that a new speed rarely means a new program."""
+    return min(MAX_SUBSTEPS, 1 << (max(1, int(substeps)) - 1).bit_length())
+
+
 def sampling_substeps(vehicle: VehicleParams, vx_mps: float, horizon_s: float, dt_s: float) -> int:
     """Static RK4 sub-steps per dt for a condition: stable down to the slowest wheel speed the
-    horizon can reach (front wheel steered to delta_max, 1.5 g of braking for the whole horizon)."""
+    horizon can reach (front wheel steered to delta_max, 1.5 g of braking for the whole horizon),
+    rounded up to its :func:`substep_bucket`. ParameterError (field ``vx``) beyond MAX_SUBSTEPS."""
     v_slowest = vx_mps * math.cos(vehicle.steer_max_rad) - 1.5 * GRAVITY_MPS2 * horizon_s
-    return substeps_for_speed(vehicle, max(V_STOP_MPS, v_slowest), dt_s)
+    return substep_bucket(substeps_for_speed(vehicle, max(V_STOP_MPS, v_slowest), dt_s))
+
+
+def compile_key(vehicle: VehicleParams) -> VehicleParams:
+    """The vehicle as the compiled programs see it: every physical parameter, but not the name
+    (a display label), so a renamed or re-uploaded copy of a vehicle reuses its programs."""
+    return vehicle if vehicle.name == _KEY_NAME else dataclasses.replace(vehicle, name=_KEY_NAME)
 
 
 @functools.lru_cache(maxsize=64)
 def _row_sampler(vehicle: VehicleParams, substeps: int, dtype: str, n_steps: int, dt_s: float):
     """Row-wise sampler for :func:`batched_map`: (controls (b, 3), state0 (b, 14), vx0 (b,), mu (b,))
     -> (b, 3) accelerations. The condition travels as (broadcast) inputs rather than closed-over
-    constants, so one compiled program serves every (v_x0, v_y0, mu) of a vehicle."""
+    constants, so one compiled program serves every (v_x0, v_y0, mu) of a vehicle. ``vehicle`` is
+    its :func:`compile_key` (no name); its parameters are compile-time constants (XLA folds the
+    Magic Formula's unit scaling factors and zero coefficients away)."""
     jdtype = jnp.dtype(dtype)
     weights = quadratic_fit_weights(n_steps, dt_s)
     t = np.arange(n_steps + 1) * dt_s
@@ -243,7 +263,7 @@ def sample_envelope(
     n_steps = int(round(horizon_s / dt_s))
     substeps = sampling_substeps(vehicle, float(vx_mps), horizon_s, dt_s)
     batch = choose_batch(n_samples)
-    fn = _row_sampler(vehicle, substeps, dtype, n_steps, float(dt_s))
+    fn = _row_sampler(compile_key(vehicle), substeps, dtype, n_steps, float(dt_s))
 
     controls = draw_controls(vehicle, n_samples, seed, first_sample).astype(dtype)
     # Pad to a whole number of batches so that batched_map's chunks are exactly `batch` rows:
@@ -271,5 +291,6 @@ def sample_envelope(
 
 __all__ = [
     "EnvelopeSamples", "sample_envelope", "quadratic_fit_weights", "fit_accelerations", "draw_controls",
-    "check_condition", "sampling_substeps", "MU_RANGE", "N_SAMPLES_RANGE", "HORIZON_RANGE_S", "BATCH_SIZE",
+    "check_condition", "sampling_substeps", "substep_bucket", "compile_key", "MU_RANGE", "N_SAMPLES_RANGE",
+    "HORIZON_RANGE_S", "BATCH_SIZE",
 ]

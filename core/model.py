@@ -42,26 +42,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fastmath
-from ._errors import StateError
+from ._errors import ParameterError, StateError
 from .tire import magic_formula_forces
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
 STATE_NAMES = (
-    "X",
-    "Y",
-    "psi",
-    "vx",
-    "vy",
-    "yaw_rate",
-    "roll",
-    "roll_rate",
-    "pitch",
-    "pitch_rate",
-    "omega_fl",
-    "omega_fr",
-    "omega_rl",
-    "omega_rr",
-)
+    "X", "Y", "psi", "vx", "vy", "yaw_rate", "roll", "roll_rate", "pitch", "pitch_rate",
+    "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+)  # fmt: skip
 """Names of the 14 state components, in order."""
 STATE_SIZE = len(STATE_NAMES)
 WHEEL_NAMES = ("FL", "FR", "RL", "RR")
@@ -80,6 +68,11 @@ _V_EPS_MPS = 0.1
 """Guard on the slip-ratio and slip-angle denominators, m/s (the state never gets that slow)."""
 _RK4_STABLE = 2.5
 """Largest |lambda| dt per RK4 sub-step used (the real-axis stability limit is 2.785)."""
+MAX_SUBSTEPS = 64
+"""Most RK4 sub-steps per 1 ms step the model takes (the berline needs 29 at V_STOP_MPS, the BMW 10).
+A condition that needs more (a very stiff tire, a very light wheel, at low speed) is refused by
+:func:`substeps_for_speed` rather than integrated for minutes; the speed-adaptive path of
+:func:`step` clips to it."""
 
 
 def _wheel_geometry(vehicle: VehicleParams):
@@ -257,7 +250,10 @@ def _wheel_stiffness_per_speed(vehicle: VehicleParams) -> float:
 
 
 def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -> int:
-    """RK4 sub-steps per step of dt (s) that keep the wheel-spin mode stable at speed v (m/s)."""
+    """RK4 sub-steps per step of dt (s) that keep the wheel-spin mode stable at speed v (m/s).
+
+    Raises ParameterError naming the speed when more than MAX_SUBSTEPS would be needed.
+    """
     v = max(abs(v_mps), V_STOP_MPS)
     brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (
         _OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2
@@ -265,7 +261,16 @@ def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -
     # The brake regularisation is stiff only for a locked wheel, where the tire's slope is nearly
     # flat; the two stiffnesses do not add.
     lam = max(_wheel_stiffness_per_speed(vehicle) / v, brake)
-    return max(1, math.ceil(lam * dt / _RK4_STABLE))
+    n = max(1, math.ceil(lam * dt / _RK4_STABLE))
+    if n > MAX_SUBSTEPS:
+        raise ParameterError(
+            "vx",
+            f"at {v:g} m/s this vehicle's wheel-spin mode (|lambda| = {lam:.3g} 1/s, from tire.pKx1 / lKx, "
+            f"wheel_radius_m^2 / wheel_inertia_kgm2 and the brake torques) needs {n} RK4 sub-steps per "
+            f"{dt:g} s step, more than the model's maximum of {MAX_SUBSTEPS}: sample at a higher speed "
+            "or give a softer tire / heavier wheel",
+        )
+    return n
 
 
 def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
@@ -275,7 +280,7 @@ def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
         brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (
             _OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2
         )
-        n = jnp.clip(jnp.ceil(jnp.maximum(lam, brake) * dt / _RK4_STABLE), 1, 64).astype(jnp.int32)
+        n = jnp.clip(jnp.ceil(jnp.maximum(lam, brake) * dt / _RK4_STABLE), 1, MAX_SUBSTEPS).astype(jnp.int32)
         h = dt / n.astype(s.dtype)
         # Each state of a batch takes its own n sub-steps: the loop runs to the largest n and
         # leaves a state unchanged once its own count is done.
@@ -415,6 +420,7 @@ __all__ = [
     "CONTROL_NAMES",
     "V_MIN_MPS",
     "V_STOP_MPS",
+    "MAX_SUBSTEPS",
     "wheel_forces",
     "derivatives",
     "rk4_step",

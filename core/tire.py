@@ -32,6 +32,48 @@ _EPS_STIFFNESS = 1e-6
 _A_MU = 10.0
 
 
+_WIDE = 100.0
+"""|coefficient| bound of the shape and combined-slip terms without a tighter physical range below
+(published sets stay within +-40; the bound only keeps the arithmetic finite and the work bounded)."""
+_SHIFT = 0.5
+"""|bound| of the horizontal shifts (slip ratio, or rad of slip angle) and vertical shifts (per unit load)."""
+COEFFICIENT_RANGES: dict[str, tuple[float, float]] = {
+    # Peaks: friction coefficients of a road tire (1.2 dry); shape factors C: (0, 2) is checked below.
+    "pDx1": (0.0, 3.0), "pDx2": (-3.0, 3.0), "pDy1": (-3.0, 3.0), "pDy2": (-3.0, 3.0),
+    "pCx1": (0.0, 2.0), "pCy1": (0.0, 2.0), "rCx1": (0.0, 2.0), "rCy1": (0.0, 2.0),
+    # Curvatures: E <= 1 is clamped in the formula; very negative E only sharpens the peak.
+    "pEx1": (-10.0, 10.0), "pEx2": (-10.0, 10.0), "pEx3": (-10.0, 10.0), "pEx4": (-1.0, 1.0),
+    "pEy1": (-10.0, 10.0), "pEy2": (-10.0, 10.0), "pEy3": (-1.0, 1.0), "pEy4": (-10.0, 10.0),
+    "pEy5": (-10.0, 10.0), "rEx1": (-10.0, 10.0), "rEx2": (-10.0, 10.0), "rEy1": (-10.0, 10.0),
+    "rEy2": (-10.0, 10.0),
+    # Slip stiffness K_x / F_z = pKx1 exp(pKx3 dfz) per unit slip: 10-40 for road tires (book 21.5);
+    # it sets the wheel-spin mode's stiffness, hence the RK4 sub-steps (2.151e7 asked for minutes of
+    # work). pKx3 is the exponent's load sensitivity: +-3 keeps exp() within e^3 over 0-2 FNOMIN.
+    "pKx1": (0.0, 100.0), "pKx2": (-100.0, 100.0), "pKx3": (-3.0, 3.0),
+    # Cornering stiffness pKy1 FNOMIN sin(pKy4 atan(F_z / (pKy2 FNOMIN))): pKy1 scales with pKy2
+    # (CommonRoad's load-independent set is pKy1 = -2192 with pKy2 = 100).
+    "pKy1": (-1e4, 0.0), "pKy2": (0.0, 1e3), "pKy4": (0.0, 10.0),
+    "pHx1": (-_SHIFT, _SHIFT), "pHx2": (-_SHIFT, _SHIFT), "pVx1": (-_SHIFT, _SHIFT), "pVx2": (-_SHIFT, _SHIFT),
+    "pHy1": (-_SHIFT, _SHIFT), "pHy2": (-_SHIFT, _SHIFT), "pVy1": (-_SHIFT, _SHIFT), "pVy2": (-_SHIFT, _SHIFT),
+    "rHx1": (-_SHIFT, _SHIFT), "rHy1": (-_SHIFT, _SHIFT), "rHy2": (-_SHIFT, _SHIFT), "rBy3": (-_SHIFT, _SHIFT),
+    "pVy3": (-10.0, 10.0), "pVy4": (-10.0, 10.0), "rVy1": (-10.0, 10.0), "rVy2": (-10.0, 10.0),
+    "rVy3": (-10.0, 10.0), "rVy5": (-10.0, 10.0),
+    # Combined-slip weighting stiffnesses: B > 0 (a weight that decays with the other slip).
+    "rBx1": (0.0, _WIDE), "rBy1": (0.0, _WIDE), "rVy4": (0.0, 1e3),
+    "qsy1": (0.0, 0.2),
+    # Scaling factors: 1 = as identified; (0, 10] for those that divide or scale a peak (checked
+    # below), [0, 10] for those that only switch a shift or curvature on and off.
+    **{name: (0.0, 10.0) for name in (
+        "lFzo", "lCx", "lMux", "lEx", "lKx", "lHx", "lVx", "lCy", "lMuy", "lEy", "lKy", "lHy", "lVy",
+        "lXal", "lYka", "lVyka",
+    )},
+    "fz_nominal_n": (100.0, 1e5),
+    "unloaded_radius_m": (0.1, 2.0),
+}
+"""Physical range of every Magic Formula field (others: +-_WIDE); each value is checked against its
+range, naming the field, before the consistency checks of :meth:`TireParams._check_physical`."""
+
+
 @dataclasses.dataclass(frozen=True)
 class TireParams:
     """Magic Formula 6.1 (2006 book) coefficients for one tire, pure and combined slip.
@@ -130,6 +172,9 @@ class TireParams:
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise ParameterError(f"tire.{f.name}", f"must be a finite number, got {value!r}")
+            lo, hi = COEFFICIENT_RANGES.get(f.name, (-_WIDE, _WIDE))
+            unit = {"_n": "N", "_m": "m"}.get(f.name[-2:], "")
+            check_number(f"tire.{f.name}", value, lo, hi, unit)
         self._check_physical()
 
     def _check_physical(self) -> None:
@@ -343,4 +388,7 @@ def peak_lateral_force_n(fz_n: float, mu: float, tire: TireParams) -> float:
     return abs(tire.pDy1 + tire.pDy2 * dfz) * tire.lMuy * mu * fz_n
 
 
-__all__ = ["TireParams", "magic_formula_forces", "peak_longitudinal_force_n", "peak_lateral_force_n", "Array"]
+__all__ = [
+    "TireParams", "COEFFICIENT_RANGES", "magic_formula_forces", "peak_longitudinal_force_n", "peak_lateral_force_n",
+    "Array",
+]

@@ -16,6 +16,9 @@ from .tire import TireParams
 
 GRAVITY_MPS2 = 9.81
 """Standard gravity used throughout, m/s^2."""
+MAX_LOAD_PER_NOMINAL = 4.0
+"""Heaviest static wheel load accepted, in units of the tire's FNOMIN (the berline: 1.34). Far beyond
+the load range a coefficient set is fitted over, exp(pKx3 dfz) grows without bound."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,6 +102,14 @@ class VehicleParams:
             raise ParameterError("mirror_right_tires", "must be true or false")
         if not isinstance(self.tire, TireParams):
             raise ParameterError("tire", "must be TireParams")
+        load = max(self.static_wheel_loads_n)
+        if load > MAX_LOAD_PER_NOMINAL * self.tire.fz_nominal_n:
+            raise ParameterError(
+                "tire.fz_nominal_n",
+                f"the heaviest static wheel load, {load:.0f} N, must be at most {MAX_LOAD_PER_NOMINAL:g} x the "
+                f"tire's nominal load FNOMIN = {self.tire.fz_nominal_n:g} N (the Magic Formula is fitted "
+                f"around FNOMIN): give a tire rated for this car (fz_nominal_n >= {load / MAX_LOAD_PER_NOMINAL:.0f} N)",
+            )
 
     # ---- derived quantities ----
     @property

@@ -117,3 +117,39 @@ def test_bad_arguments_name_the_bound(kwargs, field):
     with pytest.raises((ParameterError, StateError)) as exc:
         sample_envelope(CAR, n_samples=args.pop("n_samples", 16), **args)
     assert str(exc.value).startswith(field)
+
+
+def test_substeps_are_bucketed_to_powers_of_two_at_or_above_the_stability_bound():
+    from nearlimits.core.model import MAX_SUBSTEPS, substeps_for_speed
+
+    seen = set()
+    for vx in np.arange(0.5, 60.0, 0.5):
+        n = sampling_substeps(CAR, float(vx), 0.1, 1e-3)
+        v_slowest = max(0.3, vx * math.cos(CAR.steer_max_rad) - 1.5 * GRAVITY_MPS2 * 0.1)
+        # Never fewer sub-steps than RK4's stability needs (more only cost time), a power of two.
+        assert substeps_for_speed(CAR, v_slowest) <= n <= MAX_SUBSTEPS and n & (n - 1) == 0
+        seen.add(n)
+    assert seen == {1, 2, 4, 8, 16, 32}  # six programs from 0.5 to 60 m/s (three over the viewer's 5-40)
+    assert {sampling_substeps(CAR, float(v), 0.1, 1e-3) for v in np.arange(5.0, 40.5, 0.5)} == {1, 2, 4}
+
+
+def test_a_condition_needing_too_many_substeps_is_refused_fast():
+    import dataclasses
+    import time
+
+    stiff = CAR.replace(wheel_inertia_kgm2=0.05, tire=dataclasses.replace(CAR.tire, pKx1=100.0))
+    t0 = time.perf_counter()
+    with pytest.raises(ParameterError) as info:
+        sample_envelope(stiff, 0.5, n_samples=16)
+    assert info.value.field == "vx" and time.perf_counter() - t0 < 1.0
+
+
+def test_the_name_is_not_part_of_the_compile_key():
+    from nearlimits.core.envelope import compile_key
+
+    renamed = CAR.replace(name="my car")
+    assert compile_key(renamed) == compile_key(CAR) and hash(compile_key(renamed)) == hash(compile_key(CAR))
+    assert compile_key(CAR.replace(mass_kg=1820.5)) != compile_key(CAR)
+    s = sample_envelope(renamed, 20.0, n_samples=64, seed=0)
+    assert s.vehicle_name == "my car"
+    np.testing.assert_array_equal(s.accel, sample_envelope(CAR, 20.0, n_samples=64, seed=0).accel)

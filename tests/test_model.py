@@ -209,3 +209,20 @@ def test_no_nan_or_inf_anywhere_in_bounds(vx, vy_frac, yaw, roll, pitch, rates, 
     s[10:] = np.asarray(slip) * vx / R
     traj = np.asarray(_rollout_20(jnp.asarray(s), jnp.asarray([tf, tr, delta]), jnp.asarray(mu)))
     assert np.all(np.isfinite(traj))
+
+
+def test_substeps_are_capped_and_a_stiffer_condition_is_refused_naming_the_speed():
+    import dataclasses
+
+    from nearlimits.core import ParameterError
+    from nearlimits.core.model import MAX_SUBSTEPS, substeps_for_speed
+
+    # The berline's wheel-spin mode needs 29 sub-steps of 1 ms at the slowest speed the model runs.
+    assert substeps_for_speed(CAR, V_STOP_MPS) <= MAX_SUBSTEPS
+    # A legal but extreme pairing (the stiffest tire allowed on the lightest wheel) is ~90x stiffer:
+    # refused at walking pace, naming the speed, while at 40 m/s it integrates as usual.
+    stiff = CAR.replace(wheel_inertia_kgm2=0.05, tire=dataclasses.replace(CAR.tire, pKx1=100.0))
+    with pytest.raises(ParameterError) as info:
+        substeps_for_speed(stiff, 1.0)
+    assert info.value.field == "vx" and str(MAX_SUBSTEPS) in str(info.value)
+    assert substeps_for_speed(stiff, 40.0) <= MAX_SUBSTEPS

@@ -1,6 +1,7 @@
 """Pacejka combined-slip tire: peak forces, signs, symmetry, combined-slip reduction, load and mu."""
 
 import json
+import time
 
 import jax
 import jax.numpy as jnp
@@ -118,3 +119,35 @@ def test_bad_coefficients_name_the_field():
         TireParams.from_dict({"nonsense": 1.0})
     with pytest.raises(ParameterError, match="tire.pCy1"):
         TireParams(pCy1=float("nan"))
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("pKx1", 2.151e7), ("pKx3", 1000.0), ("pKx1", -1.0), ("pEx4", 2.0), ("qsy1", 0.5), ("lKx", 0.0)],
+)
+def test_out_of_range_coefficients_are_refused_fast_naming_the_field(field, value):
+    # 2.151e7 (a slip stiffness 10^6 times any real tire's) asked the sampler for minutes of work;
+    # pKx3 = 1000 overflowed exp() (a 500): both are refused at construction, naming the field.
+    t0 = time.perf_counter()
+    with pytest.raises(ParameterError) as info:
+        TireParams(**{field: value})
+    assert info.value.field == f"tire.{field}"
+    assert time.perf_counter() - t0 < 0.05
+
+
+def test_every_coefficient_has_a_finite_range_that_holds_the_shipped_tires():
+    import dataclasses
+
+    from nearlimits.core.tire import COEFFICIENT_RANGES
+    from nearlimits.core.vehicle import commonroad_tire
+
+    names = [f.name for f in dataclasses.fields(TireParams)]
+    for tire in (TIRE, commonroad_tire()):
+        for name in names:
+            lo, hi = COEFFICIENT_RANGES.get(name, (-100.0, 100.0))
+            assert lo <= getattr(tire, name) <= hi, name
+    for name in names:
+        hi = COEFFICIENT_RANGES.get(name, (-100.0, 100.0))[1]
+        with pytest.raises(ParameterError) as info:
+            TireParams(**{name: 10.0 * abs(hi) + 1.0})
+        assert info.value.field == f"tire.{name}"

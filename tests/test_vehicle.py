@@ -41,6 +41,14 @@ def test_steer_in_degrees_at_the_edge():
         ({"steer_max_deg": 90.0}, "steer_max_deg"),
         ({"wheel_radius": 0.3}, "wheel_radius"),
         ({"tire": {"pDx1": 0.0}}, "tire.pDx1"),
+        ({"tire": {"pKx1": 2.151e7}}, "tire.pKx1"),
+        ({"tire": {"pKx3": 1000.0}}, "tire.pKx3"),
+        ({"wheel_inertia_kgm2": 0.0}, "wheel_inertia_kgm2"),
+        ({"yaw_inertia_kgm2": -1.0}, "yaw_inertia_kgm2"),
+        ({"suspension_stiffness_npm": 0.0}, "suspension_stiffness_npm"),
+        ({"suspension_damping_nspm": -1.0}, "suspension_damping_nspm"),
+        # 20 t on the book tire: 59 kN per front wheel, 15 x its FNOMIN of 4 kN.
+        ({"mass_kg": 20000.0}, "tire.fz_nominal_n"),
     ],
 )
 def test_bad_values_name_the_field_and_range(changes, field):
