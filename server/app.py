@@ -21,6 +21,7 @@ from nearlimits.services import Limits, Runtime
 
 from . import schemas
 from .errors import install_error_handlers
+from .middleware import Guard
 from .routers import approximation, checks, envelope, health, jobs, racelines, tracks, vehicles
 from .settings import Settings
 from .viewer import attach_viewer
@@ -36,6 +37,10 @@ def runtime_for(settings: Settings, **functions) -> Runtime:
         max_laps=settings.max_laps,
         max_horizon_s=settings.max_horizon_s,
         max_upload_bytes=settings.max_upload_bytes,
+        max_track_length_m=settings.max_track_length_m,
+        max_track_points=settings.max_track_points,
+        request_timeout_s=settings.request_timeout_s,
+        sampling_substeps_per_s=settings.sampling_substeps_per_s,
     )
     return Runtime.create(
         Path(settings.data_dir),
@@ -44,6 +49,12 @@ def runtime_for(settings: Settings, **functions) -> Runtime:
         max_pending_jobs=settings.max_pending_jobs,
         max_kept_jobs=settings.max_kept_jobs,
         cache_size=settings.cache_size,
+        max_jobs_per_client=settings.max_jobs_per_client,
+        job_timeout_s=settings.job_timeout_s,
+        job_idle_expiry_s=settings.job_idle_expiry_s,
+        max_kept_result_bytes=settings.max_kept_result_bytes,
+        max_queued_requests=settings.max_queued_requests,
+        max_requests_per_client=settings.max_requests_per_client,
         **functions,
     )
 
@@ -85,6 +96,9 @@ def create_app(settings: Settings | None = None, runtime: Runtime | None = None)
     app.state.runtime = runtime
     app.state.viewer = None
     install_error_handlers(app)
+    app.add_middleware(
+        Guard, hosts=settings.host_names(), origins=settings.extra_origins(), max_body_bytes=settings.max_body_bytes
+    )
     for module in (health, vehicles, envelope, approximation, tracks, jobs, racelines, checks):
         app.include_router(module.router)
 

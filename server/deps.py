@@ -12,6 +12,7 @@ from fastapi import Depends, Request
 
 from nearlimits.services import Runtime
 
+from .clients import client_id
 from .settings import Settings
 
 
@@ -28,6 +29,13 @@ def get_viewer(request: Request) -> Any:
     return getattr(request.app.state, "viewer", None)
 
 
+def get_client(request: Request) -> str:
+    """Who sent the request, for the per-client bounds (remote address, or the trusted proxy's
+    X-Forwarded-For entry with NEARLIMITS_TRUST_FORWARDED_FOR)."""
+    return client_id(request.scope, request.app.state.settings.trust_forwarded_for)
+
+
 RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 ViewerDep = Annotated[Any, Depends(get_viewer)]
+ClientDep = Annotated[str, Depends(get_client)]

@@ -23,6 +23,8 @@ MAX_LAPS = 10
 MAX_HORIZON_S = 0.5
 """Hard upper bound on the envelope sampling horizon T, s (the paper uses 0.1 s)."""
 MAX_OBSTACLES = 50
+PLANT_RATE_HZ = 1000.0
+"""The closed loop's plant rate (1 ms step): the replanning rate must divide it."""
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
 
@@ -183,7 +185,9 @@ class FitRequest(_Request):
     mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient.")
     v_min: float = Field(5.0, ge=0.5, le=100.0, description="Lowest speed of the sweep, m/s.")
     v_max: float = Field(40.0, ge=0.5, le=100.0, description="Highest speed of the sweep, m/s.")
-    speeds: int = Field(4, ge=2, le=16, description="Number of speeds in the sweep.")
+    speeds: int = Field(
+        4, ge=3, le=16, description="Number of speeds in the sweep (at least 3: a_X^min is a quadratic in v)."
+    )
     samples: int = Field(10_000, ge=10, le=MAX_SAMPLES, description="Envelope samples per speed.")
     seed: int = Field(0, ge=0, le=2**31 - 1)
 
@@ -233,12 +237,22 @@ class CompareRequest(_Request):
     obstacles: list[Obstacle] = Field([], max_length=MAX_OBSTACLES)
     approximation: Approximation | None = Field(None, description="Constraints of the 2DI planner (null: the paper's).")
     vehicle: VehicleSpec = Field("berline", description="Preset name or inline vehicle object.")
-    replan_hz: float = Field(10.0, ge=1.0, le=50.0, description="Replanning rate, Hz.")
+    replan_hz: float = Field(
+        10.0, ge=1.0, le=50.0, description="Replanning rate, Hz; must divide the plant's 1000 Hz (1 ms step) evenly."
+    )
     max_time_s: float | None = Field(None, gt=0.0, le=3600.0, description="Stop the simulation after this time, s.")
     distance_m: float | None = Field(
         None, gt=0.0, le=100_000.0, description="Drive this many metres from the start line instead of whole laps."
     )
     mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient of the plant.")
+
+    @field_validator("replan_hz")
+    @classmethod
+    def _divides_plant_rate(cls, replan_hz: float) -> float:
+        steps = round(PLANT_RATE_HZ / replan_hz)
+        if abs(steps * replan_hz - PLANT_RATE_HZ) > 1e-6 * PLANT_RATE_HZ:
+            raise ValueError(f"must divide {PLANT_RATE_HZ:g} Hz (the plant's 1 ms step) evenly, got {replan_hz:g}")
+        return replan_hz
 
 
 class DriveRequest(CompareRequest):
@@ -276,6 +290,7 @@ class JobSummary(BaseModel):
     status: JobState
     progress: float = Field(..., ge=0.0, le=1.0)
     created_at: float = Field(..., description="Unix time, s.")
+
 
 # ---------------------------------------------------------------- race lines and trajectory checks
 class RaceLineRequest(_Request):

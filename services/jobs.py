@@ -1,24 +1,29 @@
 """Bounded worker pools: background jobs (drive, compare, fit) and request-scoped computations.
 
 Threads, not processes: the long work is JAX (XLA releases the GIL) and CasADi, a thread can read a
-cancel flag between steps, and results need no pickling. Each pool has ``worker_count`` threads and
-the job queue is bounded (``max_pending_jobs``): beyond it a submit raises :class:`QueueFull` (the
-API answers 429, the viewer shows the message) rather than piling up.
-A job that raises is marked failed with its message; it never takes the server down.
-Cancellation is cooperative: the job's ``cancelled()`` (passed to ``drive(cancel=...)``) turns
-true, and ``progress()`` raises :class:`Cancelled` so sampling loops stop at their next report.
+cancel flag between steps, and results need no pickling. Every bound refuses work rather than
+piling it up, with :class:`QueueFull` naming the limit and the setting (the API answers 429, the
+viewer shows the message): unfinished jobs in all (``max_pending``) and per client
+(``max_per_client``); request-scoped computations queued or running in all and per client.
+Work has a wall-time cap: past it, ``cancelled()`` turns true and ``progress()`` raises
+:class:`TimedOut` (a job is marked failed with the cap named; a request answers 408). A job whose
+client asked for expiry and has not polled it for ``idle_expiry_s`` is cancelled by a reaper
+thread, so a client that submits and leaves does not keep the cores busy.
+A job that raises is marked failed with its message; it never takes the server down. A result
+that cannot be written to disk stays in memory (a warning is logged; the path is never shown).
+Finished jobs are forgotten oldest first beyond ``max_kept`` jobs or ``max_kept_bytes`` of results.
 """
 
 from __future__ import annotations
 
-import asyncio
 import dataclasses
+import json
 import logging
 import threading
 import time
 import uuid
 from collections import OrderedDict
-from collections.abc import Awaitable, Callable
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -26,44 +31,14 @@ from typing import Any
 from nearlimits.core import NearLimitsError
 from nearlimits.storage import write_json
 
+from .request_pool import ClientGone, RequestPool
+from .work import Cancelled, QueueFull, TimedOut, WorkContext
+
+__all__ = ["Cancelled", "ClientGone", "Job", "JobManager", "QueueFull", "RequestPool", "TimedOut", "WorkContext"]
+
 log = logging.getLogger("nearlimits.services.jobs")
 
-
-class Cancelled(Exception):
-    """Raised inside a worker when its job or request was cancelled."""
-
-
-class QueueFull(Exception):
-    """The job queue holds max_pending_jobs unfinished jobs."""
-
-
-class WorkContext:
-    """What a piece of work sees: report progress, ask whether to stop."""
-
-    def __init__(self, job_id: str | None = None, on_progress: Callable[[float], None] | None = None) -> None:
-        self._cancel = threading.Event()
-        self.progress_fraction = 0.0
-        self.job_id = job_id
-        """The job this work runs as (None for request-scoped or command-line work)."""
-        self._on_progress = on_progress
-
-    def cancel(self) -> None:
-        self._cancel.set()
-
-    def cancelled(self) -> bool:
-        return self._cancel.is_set()
-
-    def progress(self, fraction: float) -> None:
-        """Record progress in [0, 1]; raises Cancelled when the work should stop."""
-        try:
-            f = float(fraction)
-        except (TypeError, ValueError):
-            f = self.progress_fraction
-        self.progress_fraction = min(1.0, max(self.progress_fraction, f if f == f else 0.0))
-        if self._on_progress is not None:
-            self._on_progress(self.progress_fraction)
-        if self._cancel.is_set():
-            raise Cancelled()
+UNFINISHED = ("queued", "running")
 
 
 @dataclasses.dataclass
@@ -71,12 +46,18 @@ class Job:
     id: str
     kind: str
     context: WorkContext
+    client: str | None = None
+    """Who submitted it (a remote address, 'viewer:<tab>'), for the per-client bound."""
+    expires_idle: bool = False
+    """Cancel it when nobody polled it (``JobManager.get``) for the manager's idle_expiry_s."""
     status: str = "queued"
     created_at: float = dataclasses.field(default_factory=time.time)
     started_at: float | None = None
     finished_at: float | None = None
     error: str | None = None
     result: Any = None
+    result_bytes: int = 0
+    last_seen: float = dataclasses.field(default_factory=time.monotonic)
 
     @property
     def progress(self) -> float:
@@ -99,9 +80,24 @@ class Job:
 
 
 class JobManager:
-    """Background jobs with ids, progress, a result or an error message, and cancellation."""
+    """Background jobs with ids, progress, a result or an error message, and cancellation.
 
-    def __init__(self, workers: int, max_pending: int, max_kept: int, results_dir: Path | None = None):
+    Bounds: ``max_pending`` unfinished jobs, ``max_per_client`` per client (None: no per-client
+    bound), ``timeout_s`` of wall time per job, ``idle_expiry_s`` without a poll for jobs that
+    expire, ``max_kept`` finished jobs and ``max_kept_bytes`` of their JSON results."""
+
+    def __init__(
+        self,
+        workers: int,
+        max_pending: int,
+        max_kept: int,
+        results_dir: Path | None = None,
+        *,
+        max_per_client: int | None = None,
+        timeout_s: float | None = None,
+        idle_expiry_s: float | None = None,
+        max_kept_bytes: int | None = None,
+    ):
         self._workers = workers
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="nearlimits-job")
         self._jobs: OrderedDict[str, Job] = OrderedDict()
@@ -109,41 +105,86 @@ class JobManager:
         self.max_pending = max_pending
         self.max_kept = max_kept
         self.results_dir = results_dir
+        self.max_per_client = max_per_client
+        self.timeout_s = timeout_s
+        self.idle_expiry_s = idle_expiry_s
+        self.max_kept_bytes = max_kept_bytes
         self._closed = False
+        self._stop = threading.Event()
+        self._reaper: threading.Thread | None = None
 
-    def submit(self, kind: str, fn: Callable[[WorkContext], Any]) -> Job:
-        """Queue ``fn(ctx)`` as a job of ``kind``; QueueFull when max_pending jobs are unfinished."""
+    def submit(
+        self, kind: str, fn: Callable[[WorkContext], Any], client: str | None = None, expires_idle: bool = False
+    ) -> Job:
+        """Queue ``fn(ctx)`` as a job of ``kind`` for ``client``; QueueFull naming the bound when
+        max_pending jobs (or max_per_client of this client's) are unfinished."""
         with self._lock:
             if self._closed:
                 raise QueueFull("the server is shutting down")
-            unfinished = sum(j.status in ("queued", "running") for j in self._jobs.values())
-            if unfinished >= self.max_pending:
-                raise QueueFull(f"{unfinished} jobs are queued or running (limit {self.max_pending}); retry later")
+            unfinished = [j for j in self._jobs.values() if j.status in UNFINISHED]
+            if len(unfinished) >= self.max_pending:
+                raise QueueFull(
+                    f"{len(unfinished)} jobs are queued or running (limit {self.max_pending}, "
+                    "NEARLIMITS_MAX_PENDING_JOBS); retry later",
+                    "max_pending_jobs",
+                )
+            mine = sum(j.client == client for j in unfinished)
+            if client is not None and self.max_per_client is not None and mine >= self.max_per_client:
+                raise QueueFull(
+                    f"client {client} has {mine} jobs queued or running (limit {self.max_per_client} per "
+                    "client, NEARLIMITS_MAX_JOBS_PER_CLIENT); wait for one to finish or cancel one",
+                    "max_jobs_per_client",
+                )
             job_id = uuid.uuid4().hex
-            job = Job(id=job_id, kind=kind, context=WorkContext(job_id))
+            ctx = WorkContext(job_id, timeout_s=self.timeout_s)
+            job = Job(id=job_id, kind=kind, context=ctx, client=client, expires_idle=expires_idle)
             self._jobs[job.id] = job
             self._forget_old()
+            self._start_reaper()
         self._executor.submit(self._run, job, fn)
         return job
 
     def _forget_old(self) -> None:
-        finished = [k for k, j in self._jobs.items() if j.status not in ("queued", "running")]
-        for key in finished[: max(0, len(self._jobs) - self.max_kept)]:
-            del self._jobs[key]
+        """Drop the oldest finished jobs (and their result files) beyond max_kept or max_kept_bytes."""
+        finished = [j for j in self._jobs.values() if j.status not in UNFINISHED]
+        kept_bytes = sum(j.result_bytes for j in finished)
+        excess = len(self._jobs) - self.max_kept
+        for job in finished:
+            over_bytes = self.max_kept_bytes is not None and kept_bytes > self.max_kept_bytes
+            if excess <= 0 and not over_bytes:
+                break
+            del self._jobs[job.id]
+            excess -= 1
+            kept_bytes -= job.result_bytes
+            if self.results_dir is not None:
+                (self.results_dir / f"{job.id}.json").unlink(missing_ok=True)
+
+    def _keep_result(self, job: Job, result: Any) -> None:
+        """Write the result file (when there is a folder) and keep the result in memory; a write that
+        fails is logged, not fatal: the result stays available from memory."""
+        text = json.dumps({"id": job.id, "kind": job.kind, "result": result}, allow_nan=False, default=str)
+        job.result_bytes = len(text)
+        if self.results_dir is not None:
+            try:
+                write_json(self.results_dir / f"{job.id}.json", json.loads(text))
+            except (OSError, ValueError) as exc:
+                log.warning("job %s: result kept in memory only, its file cannot be written: %s", job.id, exc)
+        job.result, job.status = result, "succeeded"
 
     def _run(self, job: Job, fn: Callable[[WorkContext], Any]) -> None:
         if job.context.cancelled():
             job.status, job.finished_at = "cancelled", time.time()
             return
         job.status, job.started_at = "running", time.time()
+        job.context.start()
         try:
             result = fn(job.context)
             if job.context.cancelled():
-                job.status = "cancelled"
-            else:
-                if self.results_dir is not None:
-                    write_json(self.results_dir / f"{job.id}.json", {"id": job.id, "kind": job.kind, "result": result})
-                job.result, job.status = result, "succeeded"
+                raise TimedOut() if job.context.timed_out else Cancelled()
+            self._keep_result(job, result)
+        except TimedOut:
+            job.status = "failed"
+            job.error = f"ran past the wall-time cap of {self.timeout_s:g} s per job (NEARLIMITS_JOB_TIMEOUT_S)"
         except Cancelled:
             job.status = "cancelled"
         except NearLimitsError as exc:
@@ -153,28 +194,64 @@ class JobManager:
             job.status, job.error = "failed", f"{type(exc).__name__}: {exc}"
         finally:
             job.finished_at = time.time()
+            with self._lock:
+                self._forget_old()
 
-    def get(self, job_id: str) -> Job | None:
+    # -- the reaper: idle expiry (a job's wall-time cap is enforced by its own context) ------------
+    def _start_reaper(self) -> None:
+        if self.idle_expiry_s is None or (self._reaper is not None and self._reaper.is_alive()):
+            return
+        self._stop.clear()
+        self._reaper = threading.Thread(target=self._reap_loop, name="nearlimits-job-reaper", daemon=True)
+        self._reaper.start()
+
+    def _reap_loop(self) -> None:
+        period = min(1.0, max(0.05, self.idle_expiry_s / 4))
+        while not self._stop.wait(period):
+            self.expire_idle()
+
+    def expire_idle(self) -> int:
+        """Cancel the expiring jobs nobody polled for idle_expiry_s; returns how many."""
+        if self.idle_expiry_s is None:
+            return 0
+        now = time.monotonic()
         with self._lock:
-            return self._jobs.get(job_id)
+            stale = [
+                j
+                for j in self._jobs.values()
+                if j.expires_idle and j.status in UNFINISHED and now - j.last_seen > self.idle_expiry_s
+            ]
+        for job in stale:
+            job.error = f"expired: not polled for {self.idle_expiry_s:g} s (NEARLIMITS_JOB_IDLE_EXPIRY_S)"
+            self.cancel(job.id)
+        return len(stale)
+
+    # -- reading and cancelling -----------------------------------------------------------------
+    def get(self, job_id: str, touch: bool = True) -> Job | None:
+        """The job (None when unknown or forgotten); ``touch``: this counts as its client's poll."""
+        with self._lock:
+            job = self._jobs.get(job_id)
+            if job is not None and touch:
+                job.last_seen = time.monotonic()
+            return job
 
     def list(self) -> list[Job]:
-        """The jobs kept in memory (unfinished ones and the latest max_kept finished), oldest first."""
+        """The jobs kept in memory (unfinished ones and the latest kept finished), oldest first."""
         with self._lock:
             return list(self._jobs.values())
 
     def cancel(self, job_id: str) -> Job | None:
-        job = self.get(job_id)
-        if job is not None and job.status in ("queued", "running"):
+        job = self.get(job_id, touch=False)
+        if job is not None and job.status in UNFINISHED:
             job.context.cancel()
             if job.status == "queued":
                 job.status, job.finished_at = "cancelled", time.time()
         return job
 
-    def counts(self) -> tuple[int, int]:
-        """(queued, running)."""
+    def counts(self, client: str | None = None) -> tuple[int, int]:
+        """(queued, running), of every job or of one client's."""
         with self._lock:
-            states = [j.status for j in self._jobs.values()]
+            states = [j.status for j in self._jobs.values() if client is None or j.client == client]
         return states.count("queued"), states.count("running")
 
     def reopen(self) -> None:
@@ -188,80 +265,10 @@ class JobManager:
         with self._lock:
             self._closed = True
             jobs = list(self._jobs.values())
+        self._stop.set()
         for job in jobs:
-            if job.status in ("queued", "running"):
+            if job.status in UNFINISHED:
                 job.context.cancel()
             if job.status == "queued":
                 job.status, job.finished_at = "cancelled", time.time()
         self._executor.shutdown(wait=wait, cancel_futures=True)
-
-
-class ClientGone(Exception):
-    """The HTTP client disconnected before its computation finished (the work was cancelled)."""
-
-
-class RequestPool:
-    """Request-scoped computations (envelope, quality) off the event loop, cancelled on disconnect."""
-
-    def __init__(self, workers: int):
-        self._workers = workers
-        self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="nearlimits-req")
-        self._lock = threading.Lock()
-        self._active = 0
-        self._closed = False
-
-    @property
-    def active(self) -> int:
-        """Computations queued or running (decremented only when the worker thread is done)."""
-        with self._lock:
-            return self._active
-
-    def _wrap(self, fn: Callable[[WorkContext], Any], ctx: WorkContext) -> Any:
-        try:
-            if ctx.cancelled():
-                raise Cancelled()
-            return fn(ctx)
-        finally:
-            with self._lock:
-                self._active -= 1
-
-    async def run(
-        self,
-        fn: Callable[[WorkContext], Any],
-        is_disconnected: Callable[[], Awaitable[bool]] | None = None,
-        poll_s: float = 0.1,
-    ) -> Any:
-        ctx = WorkContext()
-        with self._lock:
-            self._active += 1
-        loop = asyncio.get_running_loop()
-        try:
-            future = loop.run_in_executor(self._executor, self._wrap, fn, ctx)
-        except RuntimeError:
-            with self._lock:
-                self._active -= 1
-            raise
-        try:
-            while True:
-                done, _ = await asyncio.wait({future}, timeout=poll_s)
-                if done:
-                    return future.result()
-                if is_disconnected is not None and await is_disconnected():
-                    ctx.cancel()
-                    raise ClientGone()
-        finally:
-            if not future.done():
-                ctx.cancel()
-                # Nobody awaits it any more: consume its Cancelled so asyncio does not log it.
-                future.add_done_callback(lambda f: f.cancelled() or f.exception())
-
-    def reopen(self) -> None:
-        with self._lock:
-            if self._closed:
-                self._executor = ThreadPoolExecutor(max_workers=self._workers, thread_name_prefix="nearlimits-req")
-                self._closed = False
-
-    def shutdown(self) -> None:
-        with self._lock:
-            self._closed = True
-        self._executor.shutdown(wait=False, cancel_futures=True)

@@ -73,7 +73,7 @@ def test_fit_runs_as_a_job_and_a_queued_one_is_cancelled_before_it_starts(client
     # Occupy both workers so that the fit waits in the queue (a real fit takes minutes).
     blockers = [client.post("/api/jobs/debug/sleep?seconds=30").json() for _ in range(2)]
     try:
-        r = client.post("/api/approximation/fit", json={"samples": 200, "speeds": 2})
+        r = client.post("/api/approximation/fit", json={"samples": 200, "speeds": 3})
         assert r.status_code == 202, r.text
         job = r.json()
         assert job["kind"] == "fit" and job["url"] == f"/api/jobs/{job['id']}"

@@ -72,7 +72,7 @@ def test_queue_is_bounded(client):
     try:
         assert all(r.status_code == 202 for r in jobs)
         r = client.post("/api/jobs/debug/sleep?seconds=30")
-        assert r.status_code == 429 and "limit 4" in field_errors(r)[None]
+        assert r.status_code == 429 and "limit 4, NEARLIMITS_MAX_PENDING_JOBS" in field_errors(r)["max_pending_jobs"]
         assert client.get("/api/health").json()["jobs_queued"] == 2  # two workers
     finally:
         for j in jobs:

@@ -9,14 +9,16 @@ import time
 
 from fastapi import APIRouter, Path, Query
 from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import Response
 
 from nearlimits.core.planners import Obstacle
 from nearlimits.services import DriveInputs, Job, Runtime
 from nearlimits.services.inputs import resolve_approximation, resolve_vehicle
 
 from .. import schemas
-from ..deps import RuntimeDep, SettingsDep
+from ..deps import ClientDep, RuntimeDep, SettingsDep
 from ..errors import ApiError
+from .envelope import checked_query, envelope_content
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 JOB_ID = r"^[0-9a-f]{32}$"
@@ -65,8 +67,8 @@ async def list_jobs(runtime: RuntimeDep) -> list[schemas.JobSummary]:
     responses=_ERRORS,
     summary="Drive laps of a circuit in closed loop (9-DoF plant, chosen MPC planner)",
 )
-async def drive(req: schemas.DriveRequest, runtime: RuntimeDep) -> schemas.JobCreated:
-    return _created(runtime.submit_drive(await _inputs(runtime, req, req.planner)))
+async def drive(req: schemas.DriveRequest, runtime: RuntimeDep, client: ClientDep) -> schemas.JobCreated:
+    return _created(runtime.submit_drive(await _inputs(runtime, req, req.planner), client, expires_idle=True))
 
 
 @router.post(
@@ -76,8 +78,26 @@ async def drive(req: schemas.DriveRequest, runtime: RuntimeDep) -> schemas.JobCr
     responses=_ERRORS,
     summary="Drive the same laps with the 2DI and the kinematic planner",
 )
-async def compare(req: schemas.CompareRequest, runtime: RuntimeDep) -> schemas.JobCreated:
-    return _created(runtime.submit_compare(await _inputs(runtime, req)))
+async def compare(req: schemas.CompareRequest, runtime: RuntimeDep, client: ClientDep) -> schemas.JobCreated:
+    return _created(runtime.submit_compare(await _inputs(runtime, req), client, expires_idle=True))
+
+
+@router.post(
+    "/envelope",
+    response_model=schemas.JobCreated,
+    status_code=202,
+    responses=_ERRORS,
+    summary="Sample an envelope as a job (for one too costly for a request; poll GET /api/jobs/{id})",
+)
+async def envelope_job(req: schemas.EnvelopeRequest, runtime: RuntimeDep, client: ClientDep) -> schemas.JobCreated:
+    """The result is POST /api/envelope's JSON answer; points only up to the server's json_max_samples."""
+    query = checked_query(runtime, req, want_npz=False, as_job=True)
+
+    def work(ctx):
+        result = runtime.envelopes.get(query, ctx.progress)
+        return envelope_content(result, req, False, query.vehicle.name)
+
+    return _created(runtime.jobs.submit("envelope", work, client, expires_idle=True))
 
 
 def _job(runtime: Runtime, job_id: str) -> Job:
@@ -91,14 +111,19 @@ def _job(runtime: Runtime, job_id: str) -> Job:
     "/{job_id}",
     response_model=schemas.JobStatus,
     responses={404: {"model": schemas.ErrorResponse}},
-    summary="Status, progress and (once succeeded) the result of a job",
+    summary="Status, progress and (once succeeded) the result of a job (polling keeps it alive)",
 )
 async def get_job(
     runtime: RuntimeDep,
     job_id: str = Path(..., pattern=JOB_ID),
     result: bool = Query(True, description="Include the result (false: status only)"),
 ) -> schemas.JobStatus:
-    return schemas.JobStatus(**_job(runtime, job_id).as_dict(with_result=result))
+    job = _job(runtime, job_id)
+    if result and job.result_bytes > 1_000_000:
+        # A large result (a replay of many laps) is encoded off the event loop, without the model.
+        text = await run_in_threadpool(lambda: schemas.JobStatus(**job.as_dict(with_result=True)).model_dump_json())
+        return Response(text, media_type="application/json")
+    return schemas.JobStatus(**job.as_dict(with_result=result))
 
 
 @router.delete(
@@ -121,7 +146,7 @@ def _debug(runtime: Runtime, settings) -> Runtime:
 
 @router.post("/debug/sleep", include_in_schema=False, status_code=202)
 async def debug_sleep(
-    runtime: RuntimeDep, settings: SettingsDep, seconds: float = Query(1.0, ge=0.0, le=60.0)
+    runtime: RuntimeDep, settings: SettingsDep, client: ClientDep, seconds: float = Query(1.0, ge=0.0, le=60.0)
 ) -> schemas.JobCreated:
     def work(ctx):
         t0 = time.monotonic()
@@ -130,7 +155,7 @@ async def debug_sleep(
             time.sleep(0.01)
         return {"slept_s": seconds}
 
-    return _created(_debug(runtime, settings).jobs.submit("debug-sleep", work))
+    return _created(_debug(runtime, settings).jobs.submit("debug-sleep", work, client, expires_idle=True))
 
 
 @router.post("/debug/fail", include_in_schema=False, status_code=202)
@@ -139,3 +164,10 @@ async def debug_fail(runtime: RuntimeDep, settings: SettingsDep) -> schemas.JobC
         raise RuntimeError("deliberate failure (debug route)")
 
     return _created(_debug(runtime, settings).jobs.submit("debug-fail", work))
+
+
+@router.get("/debug/raise", include_in_schema=False)
+async def debug_raise(runtime: RuntimeDep, settings: SettingsDep) -> None:
+    """A bug on purpose: the 500 path (logged once, the connection kept)."""
+    _debug(runtime, settings)
+    raise RuntimeError("deliberate error (debug route)")

@@ -1,11 +1,14 @@
-"""Circuits: the shipped TUM tracks and uploads of TUM-format CSV files."""
+"""Circuits: the shipped TUM tracks and uploads of TUM-format CSV files (bounded in bytes, points
+and length; deletable). Track details (10^4 points per array) are encoded off the event loop."""
 
 from __future__ import annotations
 
+import json
 import re
 
 from fastapi import APIRouter, File, Form, Path, UploadFile
 from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import Response
 
 from .. import schemas
 from ..deps import RuntimeDep
@@ -16,8 +19,9 @@ router = APIRouter(prefix="/api/tracks", tags=["tracks"])
 _PRINTABLE = re.compile(r"[^\w .()+-]")
 
 
-def _detail(track_id: str, name: str, source: str, track) -> schemas.TrackDetail:
-    return schemas.TrackDetail(
+def _detail(track_id: str, name: str, source: str, track) -> bytes:
+    """The TrackDetail JSON of a track, encoded once (run it in a worker thread)."""
+    body = dict(
         id=track_id,
         name=name,
         source=source,
@@ -31,15 +35,18 @@ def _detail(track_id: str, name: str, source: str, track) -> schemas.TrackDetail
         left_edge=track.left_edge.tolist(),
         right_edge=track.right_edge.tolist(),
     )
+    return json.dumps(body, allow_nan=False, separators=(",", ":")).encode()
+
+
+def _json(data: bytes, status: int = 200) -> Response:
+    return Response(data, status_code=status, media_type="application/json")
 
 
 @router.get("", response_model=list[schemas.TrackSummary], summary="Shipped and uploaded circuits")
 async def list_tracks(runtime: RuntimeDep) -> list[schemas.TrackSummary]:
-    out = []
-    for track_id, name, source, _ in runtime.tracks.entries():
-        length = float((await run_in_threadpool(runtime.tracks.load, track_id)).length_m)
-        out.append(schemas.TrackSummary(id=track_id, name=name, source=source, length_m=length))
-    return out
+    """From the store's index: no upload is parsed, an unreadable one is listed with no length."""
+    rows = await run_in_threadpool(runtime.tracks.summaries)
+    return [schemas.TrackSummary(id=i, name=n, source=src, length_m=length) for i, n, src, length in rows]
 
 
 @router.get(
@@ -51,9 +58,9 @@ async def list_tracks(runtime: RuntimeDep) -> list[schemas.TrackSummary]:
 async def get_track(
     runtime: RuntimeDep, track_id: str = Path(..., pattern=schemas.TRACK_ID_PATTERN)
 ) -> schemas.TrackDetail:
-    name, source, _ = runtime.tracks.find(track_id)
+    name, source, _ = await run_in_threadpool(runtime.tracks.find, track_id)
     track = await run_in_threadpool(runtime.tracks.load, track_id)
-    return _detail(track_id, name, source, track)
+    return _json(await run_in_threadpool(_detail, track_id, name, source, track))
 
 
 @router.post(
@@ -61,7 +68,7 @@ async def get_track(
     response_model=schemas.TrackDetail,
     status_code=201,
     summary="Upload a TUM racetrack-database CSV (x_m,y_m,w_tr_right_m,w_tr_left_m)",
-    responses={413: {"model": schemas.ErrorResponse}},
+    responses={413: {"model": schemas.ErrorResponse}, 403: {"model": schemas.ErrorResponse}},
 )
 async def upload_track(
     runtime: RuntimeDep,
@@ -79,4 +86,15 @@ async def upload_track(
     stem = (file.filename or "track").replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
     display = _PRINTABLE.sub("", (name or stem)).strip()[:64] or "uploaded track"
     track_id, track = await run_in_threadpool(runtime.tracks.add, text, display)
-    return _detail(track_id, display, "uploaded", track)
+    return _json(await run_in_threadpool(_detail, track_id, display, "uploaded", track), 201)
+
+
+@router.delete(
+    "/{track_id}",
+    status_code=204,
+    summary="Delete an uploaded circuit (shipped ones stay)",
+    responses={404: {"model": schemas.ErrorResponse}, 422: {"model": schemas.ErrorResponse}},
+)
+async def delete_track(runtime: RuntimeDep, track_id: str = Path(..., pattern=schemas.TRACK_ID_PATTERN)) -> Response:
+    await run_in_threadpool(runtime.tracks.delete, track_id)
+    return Response(status_code=204)
