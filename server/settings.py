@@ -102,7 +102,7 @@ class Settings(BaseSettings):
     allowed_hosts: str | None = Field(
         None,
         description="Comma-separated Host names accepted (DNS rebinding guard); '*' accepts any. "
-        "Default: localhost, 127.0.0.1, ::1 and the bind host.",
+        "Default: localhost, 127.0.0.1, ::1 (and TestClient's testserver) and the bind host.",
     )
     allowed_origins: str = Field(
         "",
@@ -118,7 +118,9 @@ class Settings(BaseSettings):
         """Host names (no port) the TrustedHost check accepts; ['*'] accepts any."""
         if self.allowed_hosts is not None:
             return [h.strip().lower() for h in self.allowed_hosts.split(",") if h.strip()]
-        names = ["localhost", "127.0.0.1", "::1", "[::1]"]
+        # "testserver": Starlette's TestClient's Host. Not a registrable DNS name (no dot), so a
+        # rebinding page cannot make a browser send it.
+        names = ["localhost", "127.0.0.1", "::1", "[::1]", "testserver"]
         if self.host not in ("0.0.0.0", "::", "") and self.host.lower() not in names:
             names.append(self.host.lower())
         return names

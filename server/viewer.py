@@ -6,7 +6,9 @@ then adds to the app:
 - ``GET /viewer/``: viser's self-contained client page (one index.html shipped inside the viser
   package, no external URLs), so the viewer works offline and in Docker;
 - ``WS /viewer``: the page opens a websocket to its own URL without the trailing slash; this route
-  relays it to viser's port, passing viser's ``viser-v<version>`` subprotocol through.
+  relays it to viser's port (never anywhere else), passing viser's ``viser-v<version>`` subprotocol
+  through; a socket whose Origin is another site (not this Host, nor NEARLIMITS_ALLOWED_ORIGINS) is
+  closed before it is relayed.
 
 So one port serves the API, the landing page and the viewer. viser also answers directly on its
 own port; when that port is taken it silently binds the next free one, so the handle reports the
@@ -31,6 +33,8 @@ from websockets.exceptions import WebSocketException
 
 from nearlimits.services import Runtime
 from nearlimits.web.viewer_app import ViewerApp
+
+from .clients import same_origin
 
 log = logging.getLogger("nearlimits.viewer")
 
@@ -120,8 +124,15 @@ def attach_viewer(app, runtime: Runtime, settings=None) -> ViewerHandle:
             )
         return Response(content=page, media_type="text/html; charset=utf-8", headers={"Vary": "Accept-Encoding"})
 
+    extra_origins = settings.extra_origins() if hasattr(settings, "extra_origins") else []
+
     @app.websocket("/viewer")
     async def viewer_socket(ws: WebSocket):
+        # A page of another site must not drive this viewer through a visitor's browser (the app's
+        # Guard checks it too; this holds when attach_viewer is used on another app).
+        if not same_origin(ws.scope, extra_origins):
+            await ws.close(code=1008, reason="origin not allowed (NEARLIMITS_ALLOWED_ORIGINS)")
+            return
         await relay_websocket(ws, upstream_host, handle.port)
 
     return handle

@@ -21,9 +21,6 @@ def make_settings(tmp_path, **overrides) -> Settings:
         worker_count=2,
         max_pending_jobs=4,
         cache_size=16,
-        # TestClient's requests carry Host: testserver; the guard against DNS rebinding is tested
-        # with the default names in test_api_hostile.py.
-        allowed_hosts="localhost,127.0.0.1,testserver",
     )
     values.update(overrides)
     return Settings(**values)

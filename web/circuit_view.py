@@ -85,8 +85,9 @@ class CircuitPanel:
         self.replay_a.on_update(lambda _e: self._load())
         self.replay_b.on_update(lambda _e: self._load())
         self.time.on_update(self._scrub)
-        self.drive_button.on_click(lambda _e: self.drive())
-        self.cancel_button.on_click(lambda _e: self.cancel_drive())
+        # A browser may send a click on a disabled button: the server ignores it.
+        self.drive_button.on_click(lambda _e: None if self.drive_button.disabled else self.drive())
+        self.cancel_button.on_click(lambda _e: None if self.cancel_button.disabled else self.cancel_drive())
         store.listeners.append(self._store_changed)
         if runtime is not None:
             runtime.tracks.listeners.append(self._tracks_changed)
@@ -246,11 +247,15 @@ class CircuitPanel:
         a thread of this tab. Returns the job, or None when it was refused (the panel says why)."""
         if self.runtime is None or self._closed:
             return None
-        planners = PLANNER_CHOICES[str(self.planner.value)]
+        planners = PLANNER_CHOICES.get(str(self.planner.value), PLANNER_CHOICES["both"])
+        # GUI values come from the browser: clamp them to the slider's own range server-side.
+        seconds = min(max(float(self.drive_time.value), self.drive_time.min), self.drive_time.max)
+        client = f"viewer:{getattr(getattr(self.gui, '_owner', None), 'client_id', id(self))}"
         try:
             track = self.runtime.tracks.load(track_choices(self.runtime)[str(self.track.value)])
-            inputs = DriveInputs(track=track, planner=planners[0], max_time_s=float(self.drive_time.value))
-            job = self.runtime.submit_compare(inputs) if len(planners) > 1 else self.runtime.submit_drive(inputs)
+            inputs = DriveInputs(track=track, planner=planners[0], max_time_s=seconds)
+            submit = self.runtime.submit_compare if len(planners) > 1 else self.runtime.submit_drive
+            job = submit(inputs, client)
         except QueueFull as exc:  # the API's 429, in the panel
             self.drive_status.content = f"**Drive refused:** jobs: {exc}"
             return None

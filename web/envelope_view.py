@@ -151,6 +151,18 @@ class EnvelopeScene:
             self.approx.visible = False
 
 
+def clamped(slider) -> float:
+    """A slider's value as the server allows it: a browser may send any number, so it is clamped to
+    the slider's range and rounded to its step here (the sample count stays a whole chunk)."""
+    lo, hi, step = float(slider.min), float(slider.max), float(slider.step or 0.0)
+    try:
+        v = float(slider.value)
+    except (TypeError, ValueError):
+        v = lo
+    v = min(max(v if v == v else lo, lo), hi)
+    return min(lo + round((v - lo) / step) * step, hi) if step > 0 else v
+
+
 class EnvelopePanel:
     """One tab's envelope controls, worker thread and scene."""
 
@@ -212,9 +224,9 @@ class EnvelopePanel:
         """What the sliders say, for ``n_samples`` samples of seed 0 (the API's default seed)."""
         return EnvelopeQuery(
             preset(str(self.vehicle.value)),
-            float(self.vx.value),
-            float(self.vy.value),
-            float(self.mu.value),
+            clamped(self.vx),
+            clamped(self.vy),
+            clamped(self.mu),
             int(n_samples),
         )
 
@@ -280,7 +292,7 @@ class EnvelopePanel:
         if not needs_sampling and self._current is not None:
             self._show(self._current, "recoloured", time.perf_counter(), cached=True)
             return
-        n_full = int(self.n.value)
+        n_full = int(clamped(self.n))
         t_start = time.perf_counter()
         full_query = self.query(n_full)
         done = self.envelopes.cached(full_query)
