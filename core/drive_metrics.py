@@ -17,6 +17,19 @@ Definitions (the keys of ``DriveResult.metrics``):
   percentile of |a_y| over 10 ms samples.
 - lap time: from the start (rolling start at ``start_speed_mps``) until the CoM's arc length has
   advanced by one lap length, interpolated at 1 ms; ``lap_times_s`` every lap.
+  ``flying_lap_time_s``: the last complete lap's time when two or more were completed (the first
+  lap starts rolling at ``start_speed_mps``), else the first lap's (None without a lap).
+- ``qss_lap_time_s``: the quasi-steady-state lap time (``core.speed_profile``) of the race line the
+  planner's viability bound uses (its ``viability_line``); a planner bounded by the centreline (or
+  by an array) has none, and then it is the QSS lap of the minimum-curvature line of the track for
+  the car at full limits: the planner's approximation (the paper's when it has none) at the
+  plant's mu and the car's straight-line braking (computed only when a lap was completed: it takes
+  seconds). ``qss_line`` says which. ``lap_time_gap`` = flying_lap_time_s / qss_lap_time_s - 1 (a
+  fraction: 0.03 is 3 % slower than the QSS lap).
+- arc lengths along the run (violation events, ``speed_profile``) follow the car from its start
+  by continuation: each point is projected onto the centreline from the previous point's arc
+  length (advanced by the distance driven since), as the loop locates the car, never from the
+  nearest centreline sample, which at a bridge of a self-crossing circuit may lie on the other level.
 - ``distance_m``: arc length covered by the CoM along the centreline (the goal exactly when the run
   completed); ``average_speed_mps`` = distance / simulated time.
 - replans, ``solver_failures`` (no new plan or a plan with success False; a raised planner error
@@ -36,12 +49,37 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ._errors import NearLimitsError
+from .approximation import ConvexApproximation, paper_approximation
 from .drive_loop import CHECK_EVERY_STEPS, DT_S, DriveConfig, LoopState, Recording
 from .model import IPSI, IVX, IVY, IX, IY
+from .planners.viability import raceline_profile
+from .raceline import RaceLine
+from .speed_profile import grip_limits
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
 MAX_VIOLATION_EVENTS = 100
 """Excursions listed one by one in ``violation_events`` (all are counted)."""
+CONTINUATION_CHUNK = 25
+"""Points projected together from one arc-length guess (0.25 s of 10 ms samples: at most ~25 m driven,
+well inside the reach of to_frenet's Newton steps from the guess)."""
+
+
+def continued_arc_length(track, X, Y, s0_m: float, chunk: int = CONTINUATION_CHUNK) -> np.ndarray:
+    """Arc length (m, in [0, length)) of each point of a path driven in time order from ``s0_m``, by
+    continuation: each chunk of points is projected from the previous chunk's last arc length plus
+    the distance driven since (see the module doc: the bridge of a self-crossing circuit)."""
+    X, Y = np.asarray(X, dtype=float), np.asarray(Y, dtype=float)
+    out = np.empty(len(X))
+    s_prev = float(s0_m)
+    for i in range(0, len(X), chunk):
+        xs, ys = X[i : i + chunk], Y[i : i + chunk]
+        x0, y0 = (X[i - 1], Y[i - 1]) if i else (xs[0], ys[0])
+        walked = np.cumsum(np.hypot(np.diff(xs, prepend=x0), np.diff(ys, prepend=y0)))
+        s, _ = track.to_frenet(xs, ys, s_guess_m=s_prev + walked)
+        out[i : i + chunk] = s
+        s_prev = float(out[min(i + chunk, len(X)) - 1])
+    return out
 
 
 def footprint_corners(vehicle: VehicleParams, X, Y, psi) -> tuple[np.ndarray, np.ndarray]:
@@ -76,12 +114,14 @@ def collision_count(vehicle: VehicleParams, X, Y, psi, obstacles_xy: Sequence[tu
     return count
 
 
-def track_violations(vehicle: VehicleParams, track, C: np.ndarray) -> tuple[int, float, list[dict]]:
-    """(excursions, deepest m, events) of the footprint beyond the track edges over check states C (j, 14)."""
+def track_violations(vehicle: VehicleParams, track, C: np.ndarray, s_com_m=None) -> tuple[int, float, list[dict]]:
+    """(excursions, deepest m, events) of the footprint beyond the track edges over check states C (j, 14).
+    ``s_com_m``: the CoM's arc length at each state (m; :func:`continued_arc_length`), the guess each
+    corner is projected from; None: the nearest centreline sample (wrong at a bridge)."""
     if not len(C):
         return 0, 0.0, []
     cx, cy = footprint_corners(vehicle, C[:, IX], C[:, IY], C[:, IPSI])
-    s_c, _ = track.to_frenet(C[:, IX], C[:, IY])
+    s_c, _ = track.to_frenet(C[:, IX], C[:, IY], s_guess_m=s_com_m)
     s_c = np.asarray(s_c)
     sc, nc = track.to_frenet(cx, cy, s_guess_m=np.repeat(s_c[:, None], 4, axis=1))
     over = np.maximum(nc - track.width_left(sc), -track.width_right(sc) - nc)
@@ -144,7 +184,7 @@ def speed_profile(config: DriveConfig, S: np.ndarray) -> tuple[np.ndarray, dict]
     track, L = config.track, config.track.length_m
     speed = np.hypot(S[:, IVX], S[:, IVY]) if len(S) else np.zeros(0)
     if len(S):
-        s_rec, _ = track.to_frenet(S[:, IX], S[:, IY])
+        s_rec = continued_arc_length(track, S[:, IX], S[:, IY], config.start_s_m)
         # arc length covered since the start, unwrapped along the run
         s_rel = np.unwrap((np.asarray(s_rec) - config.start_s_m) * (2 * np.pi / L)) * (L / (2 * np.pi))
     else:
@@ -193,6 +233,33 @@ def _progress_metrics(config: DriveConfig, state: LoopState, wall_s: float) -> d
     }
 
 
+def qss_reference(config: DriveConfig, laps_done: int = 1) -> tuple[float | None, str]:
+    """(QSS lap time s or None, which line it is) of the run: see ``qss_lap_time_s`` in the module doc.
+    Without a planner line and without a completed lap (``laps_done`` 0) it is not computed: the
+    minimum-curvature QP and profile take seconds on a real circuit and such a run has no gap."""
+    line = getattr(config.planner, "viability_line", None)
+    if isinstance(line, RaceLine):
+        return float(line.lap_time_s), f"the planner's viability line ({line.method}, mu {line.mu:g})"
+    if laps_done < 1:
+        return None, "not computed: no lap completed and the planner has no race line"
+    approx = getattr(config.planner, "approximation", None)
+    if not isinstance(approx, ConvexApproximation):
+        approx = paper_approximation()
+    try:
+        line = raceline_profile(config.track, config.vehicle, grip_limits(approx, config.vehicle, config.mu))
+    except NearLimitsError as exc:  # a track the QP cannot solve: the run's metrics still stand
+        return None, f"no minimum-curvature line: {exc}"
+    return float(line.lap_time_s), f"minimum-curvature line at full limits ({approx.source}, mu {config.mu:g})"
+
+
+def lap_gap_metrics(config: DriveConfig, lap_times_s: Sequence[float]) -> dict:
+    """``flying_lap_time_s``, ``qss_lap_time_s``, ``qss_line`` and ``lap_time_gap`` (module doc)."""
+    flying = float(lap_times_s[-1] if len(lap_times_s) >= 2 else lap_times_s[0]) if len(lap_times_s) else None
+    qss, source = qss_reference(config, len(lap_times_s))
+    gap = flying / qss - 1.0 if flying is not None and qss else None
+    return {"flying_lap_time_s": flying, "qss_lap_time_s": qss, "qss_line": source, "lap_time_gap": gap}
+
+
 def _planner_metrics(config: DriveConfig, state: LoopState) -> dict:
     """Replans, failures, errors, deadlines and solve times."""
     return {
@@ -209,14 +276,18 @@ def _planner_metrics(config: DriveConfig, state: LoopState) -> dict:
 
 def drive_metrics(config: DriveConfig, state: LoopState, rec: Recording, wall_s: float) -> dict:
     """The ``metrics`` dict of a finished run (JSON-able; definitions in the module docstring)."""
-    violations, max_violation, events = track_violations(config.vehicle, config.track, rec.check_states)
+    C = rec.check_states
+    s_com = continued_arc_length(config.track, C[:, IX], C[:, IY], config.start_s_m) if len(C) else None
+    violations, max_violation, events = track_violations(config.vehicle, config.track, C, s_com)
     speed, profile = speed_profile(config, rec.states)
     ay_all = rec.ay_mps2 if rec.ay_mps2.size else np.zeros(1)
     n_err = state.lateral_samples
+    progress = _progress_metrics(config, state, wall_s)
     return {
         "planner": config.planner_name,
         "track": config.track.name,
-        **_progress_metrics(config, state, wall_s),
+        **progress,
+        **lap_gap_metrics(config, progress["lap_times_s"]),
         "max_speed_mps": float(speed.max()) if speed.size else 0.0,
         "track_violations": int(violations),
         "max_track_violation_m": max_violation,
@@ -240,6 +311,9 @@ __all__ = [
     "MAX_VIOLATION_EVENTS",
     "collision_count",
     "compute_time",
+    "continued_arc_length",
+    "lap_gap_metrics",
+    "qss_reference",
     "count_runs",
     "drive_metrics",
     "footprint_corners",
