@@ -22,7 +22,7 @@ from nearlimits.services import Limits, Runtime
 from . import schemas
 from .errors import install_error_handlers
 from .middleware import Guard
-from .routers import approximation, checks, envelope, health, jobs, racelines, tracks, vehicles
+from .routers import approximation, checks, envelope, health, jobs, racelines, tires, tracks, vehicles
 from .settings import Settings
 from .viewer import attach_viewer
 
@@ -99,7 +99,7 @@ def create_app(settings: Settings | None = None, runtime: Runtime | None = None)
     app.add_middleware(
         Guard, hosts=settings.host_names(), origins=settings.extra_origins(), max_body_bytes=settings.max_body_bytes
     )
-    for module in (health, vehicles, envelope, approximation, tracks, jobs, racelines, checks):
+    for module in (health, vehicles, tires, envelope, approximation, tracks, jobs, racelines, checks):
         app.include_router(module.router)
 
     static = _static_dir()

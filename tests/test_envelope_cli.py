@@ -1,4 +1,4 @@
-"""`nearlimits envelope` / `fit`: files written, one-line errors. In-process, 64 samples: ~30 s."""
+"""`nearlimits envelope` / `fit`: files written, one-line errors, --tire. In-process, 64-256 samples: ~40 s."""
 
 import json
 import sys
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from nearlimits.server import cli
-from nearlimits.storage import load_approximation
+from nearlimits.storage import data_path, load_approximation
 
 
 def _run(monkeypatch, *args):
@@ -82,3 +82,25 @@ def test_fit_writes_the_papers_fields_and_quality(tmp_path, monkeypatch):
     assert approx.alpha_mps2 == data["alpha"]
     assert ggv.read_text().startswith("# v_mps, ax_max_mps2, ay_max_mps2\n")
     assert _run(monkeypatch, "fit", "--samples", "64", "--workers", "0", "--out", str(out)) == 2
+
+
+def test_tire_option_replaces_the_cars_tires(tmp_path, monkeypatch):
+    """--tire FILE.tir through the real command line: CommonRoad's tire (mu_y 1.05 at every load,
+    against the book tire's 0.96 at the berline's front load) widens the lateral envelope for the
+    same controls (docs/vehicles.md: +17 % at 10^4 samples), and the file records the car's name."""
+    ay = {}
+    for label, extra in (("book", []), ("adams", ["--tire", str(data_path("tires", "commonroad-adams.tir"))])):
+        out = tmp_path / f"{label}.npz"
+        args = ["envelope", "--vx", "20", "--samples", "256", "--seed", "0", "--out", str(out), *extra]
+        assert _run(monkeypatch, *args) == 0
+        data = np.load(out)
+        ay[label] = float(np.abs(data["accel"][:, 1]).max())
+        assert str(data["vehicle"]) == ("berline" if label == "book" else "berline + commonroad-adams")
+    assert ay["adams"] > 1.08 * ay["book"]
+
+
+def test_a_missing_tire_file_exits_2_naming_it(tmp_path, monkeypatch, capsys):
+    missing = tmp_path / "none.tir"
+    assert _run(monkeypatch, "envelope", "--vx", "20", "--tire", str(missing), "--out", str(tmp_path / "x.npz")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "none.tir" in err[0] and "does not exist" in err[0]
