@@ -7,6 +7,8 @@ from pathlib import Path
 
 import typer
 
+from .options import TIRE_HELP, VEHICLE_HELP
+
 METHODS = ("mincurv", "mintime")
 
 
@@ -43,7 +45,8 @@ def register(app: typer.Typer) -> None:
     def raceline(
         track: str | None = typer.Option(
             None, help="Circuit: a shipped name (e.g. Monza) or a TUM CSV file (default: Spielberg)."),
-        vehicle: str | None = typer.Option(None, help="Preset name or vehicle JSON file (default: berline)."),
+        vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
+        tire: Path | None = typer.Option(None, help=TIRE_HELP),
         approximation: Path | None = typer.Option(
             None, help="Convex approximation JSON (default: the paper's constants)."),
         method: str = typer.Option(
@@ -62,7 +65,7 @@ def register(app: typer.Typer) -> None:
 
         if Path(out).suffix.lower() != ".csv":
             raise ParameterError("out", f"must be a .csv file (the JSON summary goes beside it), got {str(out)!r}")
-        car = load_vehicle(vehicle)
+        car = load_vehicle(vehicle, tire)
         trk = load_track(track)
         approx = load_approximation(approximation) if approximation is not None else paper_approximation()
         line, base = compute_raceline(trk, car, approx, method, mu, margin, step)
