@@ -158,6 +158,17 @@ def sampling_substeps(vehicle: VehicleParams, vx_mps: float, horizon_s: float, d
     return substep_bucket(substeps_for_speed(vehicle, max(V_STOP_MPS, v_slowest), dt_s))
 
 
+def substep_speeds(
+    vehicle: VehicleParams, speeds_mps, horizon_s: float = 0.1, dt_s: float = 1e-3
+) -> dict[int, float]:
+    """One speed (m/s) of ``speeds_mps`` for each sub-step count the sampler uses over them: what a
+    warm-up samples so that no speed of that range compiles later."""
+    found: dict[int, float] = {}
+    for v in speeds_mps:
+        found.setdefault(sampling_substeps(vehicle, float(v), horizon_s, dt_s), float(v))
+    return found
+
+
 def compile_key(vehicle: VehicleParams) -> VehicleParams:
     """The vehicle as the compiled programs see it: every physical parameter, but not the name
     (a display label), so a renamed or re-uploaded copy of a vehicle reuses its programs."""
@@ -291,6 +302,6 @@ def sample_envelope(
 
 __all__ = [
     "EnvelopeSamples", "sample_envelope", "quadratic_fit_weights", "fit_accelerations", "draw_controls",
-    "check_condition", "sampling_substeps", "substep_bucket", "compile_key", "MU_RANGE", "N_SAMPLES_RANGE",
+    "check_condition", "sampling_substeps", "substep_bucket", "substep_speeds", "compile_key", "MU_RANGE", "N_SAMPLES_RANGE",
     "HORIZON_RANGE_S", "BATCH_SIZE",
 ]

@@ -270,3 +270,41 @@ def test_colour_change_right_after_a_slider_move_still_samples(viser_server):
     finally:
         panel.close()
         panel.join()
+
+
+def test_idle_panel_threads_block_without_waking(viser_server):
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(), coarse_samples=500, root="/test_env_f")
+    try:
+        assert _wait(lambda: "full" in panel.last_timings and panel.plot_updates >= 1)
+        time.sleep(0.3)  # let the plotter finish its last image
+        woke, drawn = panel.wakeups, panel.updates
+        time.sleep(2.0)
+        # An idle tab: neither its sampling worker nor its plotter woke once in 2 s (no polling).
+        assert panel.wakeups == woke and panel.updates == drawn
+        panel.mu.value = 0.5
+        panel.request()
+        assert _wait(lambda: panel._current.query.mu == 0.5 and panel._current.query.n_samples == 20_000)
+        assert panel.wakeups > woke  # and a request does wake it
+    finally:
+        panel.close()
+        panel.join()
+    assert not panel._thread.is_alive() and not panel._plot_thread.is_alive()
+
+
+def test_orange_solid_is_drawn_at_the_chosen_friction(viser_server):
+    panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(), coarse_samples=500, root="/test_env_g")
+    try:
+        assert _wait(lambda: panel._current is not None and panel._current.query.n_samples == 20_000)
+        full = panel.view.approx_vertices
+        panel.mu.value = 0.5
+        panel.request()
+        assert _wait(lambda: panel._current.query.mu == 0.5 and panel._current.query.n_samples == 20_000)
+        half = panel.view.approx_vertices
+        # The one friction rule (at_friction) scales every bound by mu: the solid's extent halves
+        # along a_X, a_Y and a_psi.
+        np.testing.assert_allclose(np.ptp(half, axis=0), 0.5 * np.ptp(full, axis=0), rtol=1e-6)
+        assert abs(np.abs(half[:, 1]).max() - 0.5 * np.abs(full[:, 1]).max()) < 1e-6
+        assert "scaled to mu = 0.5" in panel.legend.content
+    finally:
+        panel.close()
+        panel.join()

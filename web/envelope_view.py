@@ -13,6 +13,7 @@ the API, and chunks of the same seed's stream, so the cloud is the API's for the
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -30,6 +31,10 @@ SCENE_SCALE = 0.1
 """Scene units per m/s^2 (and per rad/s^2 along a_psi)."""
 DEBOUNCE_S = 0.12
 """Quiet time after the last slider event before sampling starts, s."""
+VX_SLIDER_MPS = (5.0, 40.0, 0.5)
+"""v_x slider: min, max, step, m/s (the warm-up compiles every sub-step count this range reaches)."""
+PLOT_NICE = 10
+"""Nice value of the 2D-projection thread: below the sampler's priority."""
 COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw acceleration")
 """What the point colours show."""
 
@@ -87,6 +92,8 @@ class EnvelopeScene:
         self.hull = None
         self.hull_wire = None
         self.approx = None
+        self.approx_vertices: np.ndarray | None = None
+        """Vertices (k, 3) of the approximation's solid last drawn, data units (for tests)."""
 
     def set_visible(self, visible: bool) -> None:
         self.frame.visible = visible
@@ -133,6 +140,7 @@ class EnvelopeScene:
                 receive_shadow=False,
                 visible=show_hull,
             )
+        self.approx_vertices = None if approx_mesh is None else approx_mesh[0]
         if approx_mesh is not None:
             v, f = approx_mesh
             self.approx = self.scene.add_mesh_simple(
@@ -160,7 +168,9 @@ def clamped(slider) -> float:
     except (TypeError, ValueError):
         v = lo
     v = min(max(v if v == v else lo, lo), hi)
-    return min(lo + round((v - lo) / step) * step, hi) if step > 0 else v
+    # Rounded to 1e-9: lo + k step in binary floats gives 0.30000000000000004 for mu = 0.3, which
+    # would miss the API's cached query for 0.3.
+    return min(round(lo + round((v - lo) / step) * step, 9), hi) if step > 0 else v
 
 
 class EnvelopePanel:
@@ -182,7 +192,8 @@ class EnvelopePanel:
         self.view = EnvelopeScene(scene, root)
         self.gui = gui
         self.vehicle = gui.add_dropdown("Vehicle", options=vehicles, initial_value=vehicles[0])
-        self.vx = gui.add_slider("v_x [m/s]", min=5.0, max=40.0, step=0.5, initial_value=20.0)
+        lo, hi, step = VX_SLIDER_MPS
+        self.vx = gui.add_slider("v_x [m/s]", min=lo, max=hi, step=step, initial_value=20.0)
         self.vy = gui.add_slider("v_y [m/s]", min=-4.0, max=4.0, step=0.1, initial_value=0.0)
         self.mu = gui.add_slider("μ (friction)", min=0.2, max=1.2, step=0.05, initial_value=1.0)
         # Steps of the chunk size: every chunk has the same compiled shape (no JIT on a new count).
@@ -204,6 +215,10 @@ class EnvelopePanel:
         """Wall-clock seconds of the latest coarse and full answers (for tests and the status line)."""
         self.updates = 0
         """How many clouds were drawn (coarse and full), for tests."""
+        self.wakeups = 0
+        """How many times the worker or plotter thread woke from an idle wait (for tests: an idle
+        tab's threads block on the condition, they do not poll)."""
+        self._meshes: dict[tuple[float, float], tuple[np.ndarray, np.ndarray] | None] = {}
         for h in (self.vehicle, self.vx, self.vy, self.mu, self.n):
             h.on_update(lambda _e: self.request())
         self.color.on_update(lambda _e: self.request(recolour_only=True))
@@ -251,6 +266,16 @@ class EnvelopePanel:
         for t in (self._thread, self._plot_thread):
             t.join(timeout_s)
 
+    def approximation_mesh(self, vx_mps: float, mu: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The orange solid at (v_x m/s, mu): the approximation scaled to mu by the one friction rule
+        (``ConvexApproximation.at_friction``), cached per condition (a redraw costs no linprog)."""
+        key = (float(vx_mps), float(mu))
+        if key not in self._meshes:
+            if len(self._meshes) > 256:
+                self._meshes.clear()
+            self._meshes[key] = approximation_mesh(self.approximation.at_friction(mu), vx_mps)
+        return self._meshes[key]
+
     def _toggle(self) -> None:
         v = self.view
         for h in (v.hull, v.hull_wire):
@@ -261,13 +286,16 @@ class EnvelopePanel:
 
     def _wait_for_request(self, seen: int) -> int | None:
         with self._cond:
+            # Idle: block until request() or close() notifies (no timeout, so an idle tab's
+            # thread never wakes and costs no CPU).
             while not self._closed and self._generation == seen:
-                self._cond.wait(timeout=1.0)
+                self._cond.wait()
+                self.wakeups += 1
             if self._closed:
                 return None
             # Debounce: a dragged slider fires many events; start once it has been quiet.
-            while not self._closed and time.monotonic() - self._last_event < DEBOUNCE_S:
-                self._cond.wait(timeout=DEBOUNCE_S)
+            while not self._closed and (quiet := time.monotonic() - self._last_event) < DEBOUNCE_S:
+                self._cond.wait(timeout=DEBOUNCE_S - quiet)
             return None if self._closed else self._generation
 
     def _stale(self, generation: int) -> bool:
@@ -336,7 +364,7 @@ class EnvelopePanel:
         self.progress_note.content = ""
         accel = result.accel
         colors, legend = point_colors(result.samples, str(self.color.value))
-        mesh = approximation_mesh(self.approximation, result.query.vx_mps)
+        mesh = self.approximation_mesh(result.query.vx_mps, result.query.mu)
         n = len(accel)
         self.view.draw(
             accel,
@@ -362,20 +390,31 @@ class EnvelopePanel:
             )
         )
         approx_note = "" if mesh is not None else " The approximation is empty at this speed."
-        self.legend.content = f"Colour: {legend}. Orange: {self.approximation.source} at this v_x.{approx_note}"
+        source = self.approximation.at_friction(q.mu).source
+        self.legend.content = f"Colour: {legend}. Orange: {source} at this v_x.{approx_note}"
         self._current = result
         # The 2D plots (about 0.3 s of matplotlib) go to their own thread: neither the 3D answer
-        # nor the full sampling after a coarse one waits for them.
+        # nor the full sampling after a coarse one waits for them. Intermediate clouds get none:
+        # each would take CPU from the sampling of the rest (the viewer's overhead over the sampler).
+        if stage == "partial":
+            return
         title = f"{n:,} samples, v_x {q.vx_mps:g} m/s, μ {q.mu:g}"
         with self._cond:
             self._plot_job = (accel, colors, mesh[0] if mesh is not None else None, title)
             self._cond.notify_all()
 
     def _plotter(self) -> None:
+        try:
+            # Linux: a thread id is a valid PRIO_PROCESS target and sets that thread's nice
+            # value alone; the plots then take only CPU the sampler leaves.
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), PLOT_NICE)
+        except (AttributeError, OSError):
+            pass
         while True:
             with self._cond:
                 while not self._closed and self._plot_job is None:
-                    self._cond.wait(timeout=1.0)
+                    self._cond.wait()
+                    self.wakeups += 1
                 if self._closed:
                     return
                 job, self._plot_job = self._plot_job, None

@@ -12,11 +12,14 @@ import logging
 import threading
 from typing import Any
 
+import numpy as np
+
 from nearlimits.core import PRESETS, preset
+from nearlimits.core.envelope import substep_speeds
 from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, Runtime
 
 from .circuit_view import CircuitPanel
-from .envelope_view import EnvelopePanel
+from .envelope_view import VX_SLIDER_MPS, EnvelopePanel
 from .replays import ReplayStore
 
 log = logging.getLogger("nearlimits.viewer")
@@ -65,13 +68,23 @@ class ViewerApp:
         return self.runtime.tracks.resolve(name)
 
     def warm_up(self, vehicle: str | None = None, vx_mps: float = 20.0) -> threading.Thread:
-        """Sample the default condition once in the background so JIT compilation (a few seconds
-        on first use of each sample count) is done before the first tab asks."""
-        query = EnvelopeQuery(preset(vehicle or self.vehicles[0]), vx_mps, 0.0, 1.0, DEFAULT_SAMPLES)
+        """In the background, compile every program a slider move can ask for, so that no move
+        compiles: one chunk at a speed of each sub-step count over the v_x slider's range (1, 2
+        and 4 sub-steps for the berline), for each vehicle offered (or ``vehicle``), then the
+        default condition in full. With the persistent cache a later start only loads them."""
+        names = (vehicle,) if vehicle else self.vehicles
+        lo, hi, step = VX_SLIDER_MPS
+        speeds = np.arange(lo, hi + 0.5 * step, step)
+        chunk = self.coarse_samples
 
         def run() -> None:
             try:
-                self.runtime.envelopes.progressive(query, self.coarse_samples)
+                for name in names:
+                    car = preset(name)
+                    for v in substep_speeds(car, speeds).values():
+                        self.runtime.envelopes.get(EnvelopeQuery(car, v, 0.0, 1.0, chunk))
+                query = EnvelopeQuery(preset(names[0]), vx_mps, 0.0, 1.0, DEFAULT_SAMPLES)
+                self.runtime.envelopes.progressive(query, chunk)
             except Exception as exc:  # noqa: BLE001 - a warm-up failure must not stop the server
                 log.warning("envelope warm-up failed: %s", exc)
 
