@@ -160,11 +160,15 @@ class TrackStore:
                 self._parsed.move_to_end(key)
                 return self._parsed[key]
         track = parse_tum_csv(data.decode("utf-8"), name=name)
+        self._remember(key, track)
+        return track
+
+    def _remember(self, key: str, track: Track) -> None:
         with self._lock:
             self._parsed[key] = track
+            self._parsed.move_to_end(key)
             while len(self._parsed) > PARSED_CACHE_ENTRIES:
                 self._parsed.popitem(last=False)
-        return track
 
     def load(self, track_id: str) -> Track:
         """The parsed Track of a track id (kept in an LRU keyed by the file's bytes)."""
@@ -221,8 +225,7 @@ class TrackStore:
         path = self.upload_dir / f"{track_id}.csv"
         write_json(path.with_suffix(".json"), {"name": name, "length_m": float(track.length_m)})
         write_text(path, text)
-        with self._lock:
-            self._parsed[f"{hashlib.sha256(text.encode('utf-8')).hexdigest()}:{name}"] = track
+        self._remember(f"{hashlib.sha256(text.encode('utf-8')).hexdigest()}:{name}", track)
         self._notify()
         return track_id, track
 
