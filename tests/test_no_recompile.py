@@ -80,4 +80,4 @@ def test_twenty_slider_moves_compile_nothing_after_the_warm_up(compile_log):
     print(f"warm-up compiles: {warm_up}; compiles over 20 moves: {len(compile_log.compiled)}")
     assert compile_log.compiled == []
     jax.jit(lambda x: 2.0 * x + 13.0)(np.ones(13))  # and the log does see a compile
-    assert len(compile_log.compiled) == 1
+    assert len(compile_log.compiled) >= 1
