@@ -1,13 +1,32 @@
-"""The circuit view's scene nodes: the track (surface, edges, centre line), the cars and the obstacles,
-under one root of a tab's scene (track metres: X east, Y north, z up)."""
+"""The circuit view's scene nodes: the track (surface, edges, centre line), the cars, the obstacles and
+the race-line / check overlay, under one root of a tab's scene (track metres: X east, Y north, z up).
+
+:class:`LineOverlay` is the overlay's own small panel: a choice among the Runtime's race lines and
+checked trajectories (``services.racelines.RaceLineRegistry``), a toggle, the drawn line (a race
+line coloured by its QSS speed; a checked trajectory coloured by its envelope usage, the pieces
+over 100 % raised in red and labelled with their arc length), planned against achieved speed over
+s, and the g-g plot of the tab's replay over the approximation (``web.drive_figures``).
+"""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
-from .replays import ReplayData, polyline_segments, track_surface
+from nearlimits.core.approximation import paper_approximation
+from nearlimits.core.vehicle import berline
+
+from .replays import ReplayData, coloured_path, marked_runs, polyline_segments, track_surface
+
+NONE = "(none)"
+USAGE_COLOUR_MAX = 1.0
+"""Usage at the top of the check's colour scale (purple 0 ... yellow 100 %; above it: red marks)."""
+MAX_LABELS = 20
+"""Infeasible pieces labelled one by one (all are drawn)."""
+_PLAIN_X = {"x": {"time": False}}
 
 CAR_LENGTH_M = 4.7
 """Body length drawn for the car, m (a sedan; the model itself has no body length)."""
@@ -30,7 +49,41 @@ class CircuitScene:
         self.extras: list[Any] = []
         self.dynamic: dict[str, Any] = {}
         """Trail and horizon nodes, replaced as the replay plays (by name)."""
+        self.overlay: dict[str, Any] = {}
+        """The race line or checked trajectory's nodes (by name)."""
         self.extent = (0.0, 0.0, 100.0)
+
+    def draw_overlay(self, kind: str | None, result: Mapping[str, Any] | None) -> None:
+        """Draw a race line ('raceline': coloured by QSS speed) or a checked trajectory ('check':
+        coloured by usage, pieces over 100 % raised in red and labelled), replacing the last one;
+        None removes it."""
+        for h in self.overlay.values():
+            h.remove()
+        self.overlay = {}
+        if result is None:
+            return
+        r, p = self.root, result["points"]
+        if kind == "raceline":
+            v = np.asarray(p["v_mps"], float)
+            seg, col = coloured_path(p["x_m"], p["y_m"], v, float(v.min()), float(v.max()), closed=True)
+        else:
+            usage = np.asarray([np.nan if u is None else u for u in p["usage"]], float)
+            closed = bool(result["trajectory"]["closed"])
+            seg, col = coloured_path(p["x_m"], p["y_m"], usage, 0.0, USAGE_COLOUR_MAX, closed=closed)
+            marks = marked_runs(p["x_m"], p["y_m"], usage > 1.0)
+            if len(marks):
+                self.overlay["over"] = self.scene.add_line_segments(
+                    f"{r}/overlay/over", points=marks, colors=(230, 30, 30), thickness=7.0, thickness_units="screen"
+                )
+            for k, sg in enumerate(result["segments"][:MAX_LABELS]):
+                i = int(np.argmin(np.abs(np.asarray(p["s_m"], float) - sg["peak_s_m"])))
+                text = f"s = {sg['peak_s_m']:.0f} m: {100 * sg['peak_usage']:.0f} % {sg['constraint']}"
+                self.overlay[f"label{k}"] = self.scene.add_label(
+                    f"{r}/overlay/label{k}", text, position=(float(p["x_m"][i]), float(p["y_m"][i]), 2.5)
+                )
+        self.overlay["line"] = self.scene.add_line_segments(
+            f"{r}/overlay/line", points=seg, colors=col, thickness=3.0, thickness_units="screen"
+        )
 
     def draw_track(self, track, replays: list[ReplayData]) -> None:
         r = self.root
@@ -107,3 +160,99 @@ class CircuitScene:
                         f"{r}/obstacles{k}/{j}", radius=orad, height=1.5, color=(230, 200, 40), position=(ox, oy, 0.75)
                     )
                 )
+
+
+class LineOverlay:
+    """The overlay's controls in a circuit tab (see the module doc). ``registry``: the Runtime's
+    race-line registry (None: nothing to choose); ``context()``: the tab folder's context, entered
+    to add elements from another thread."""
+
+    def __init__(self, gui, view: CircuitScene, registry=None, context: Callable[[], Any] = contextlib.nullcontext):
+        self.gui, self.view, self.registry, self._context = gui, view, registry, context
+        names = tuple(e.name for e in registry.entries()) if registry is not None else ()
+        with self._context():
+            self.choice = gui.add_dropdown("Race line / check", options=(NONE, *names), initial_value=NONE)
+            self.show = gui.add_checkbox("Show race line / check", initial_value=True)
+            self.legend = gui.add_markdown("")
+            self.plot = gui.add_uplot(
+                (np.zeros(2), np.zeros(2)), ({"label": "s [m]"}, {"label": "-"}), title="speed [m/s] over s [m]",
+                aspect=1.6, scales=_PLAIN_X,
+            )  # fmt: skip
+            blank = np.full((8, 8, 3), 255, np.uint8)
+            self.gg = gui.add_image(blank, label="g-g of replay A (paper approximation, mu 1)")
+        self.gg_summary: dict | None = None
+        """Counts inside / outside the approximation of the last g-g drawn (``GGPoints.summary``)."""
+        self.choice.on_update(lambda _e: self.draw())
+        self.show.on_update(lambda _e: self.draw())
+        if registry is not None:
+            registry.listeners.append(self._registered)
+
+    def close(self) -> None:
+        if self.registry is not None:
+            with contextlib.suppress(ValueError):
+                self.registry.listeners.remove(self._registered)
+
+    def _registered(self, entry) -> None:
+        """A new race line or check: offer it and show it."""
+        self.choice.options = (NONE, *(e.name for e in self.registry.entries()))
+        self.choice.value = entry.name
+        self.draw()
+
+    def selected(self):
+        """The chosen registry entry, or None."""
+        name = str(self.choice.value)
+        return self.registry.get(name) if self.registry is not None and name != NONE else None
+
+    def draw(self) -> None:
+        """Draw the chosen entry (or nothing when the toggle is off) and its speed plot."""
+        entry = self.selected()
+        shown = entry if entry is not None and self.show.value else None
+        self.view.draw_overlay(None if shown is None else shown.kind, None if shown is None else shown.result)
+        if entry is None:
+            self.legend.content = ""
+            return
+        res, p = entry.result, entry.result["points"]
+        if entry.kind == "raceline":
+            v = np.asarray(p["v_mps"], float)
+            self.legend.content = (
+                f"**{entry.name}**: QSS lap {res['lap_time_s']:.2f} s "
+                f"(centreline {res['centreline_lap_time_s']:.2f} s); "
+                f"colour: QSS speed, purple {v.min():.0f} … yellow {v.max():.0f} m/s"
+            )
+            series = [("QSS speed", p["v_mps"], "#2f6ee6")]
+        else:
+            n_over = len(res["segments"])
+            self.legend.content = (
+                f"**{entry.name}**: colour: usage of the limits, purple 0 … yellow 100 %; red: {n_over} piece(s) "
+                f"over 100 % ({100 * res['over_limit_share']:.1f} % of the length)"
+            )
+            series = [("planned", p["v_mps"], "#2f6ee6")]
+            if "v_achieved_mps" in p:
+                series.append(("achieved", [np.nan if v is None else v for v in p["v_achieved_mps"]], "#f0781e"))
+        self._plot(np.asarray(p["s_m"], float), series)
+
+    def _plot(self, s_m: np.ndarray, series) -> None:
+        """Rebuild the speed plot in place (its series count changes)."""
+        step = max(1, len(s_m) // 1500)
+        data = (s_m[::step], *(np.asarray(v, float)[::step] for _, v, _ in series))
+        spec = ({"label": "s [m]"}, *({"label": name, "stroke": c, "width": 1.5} for name, _, c in series))
+        order = self.plot.order
+        self.plot.remove()
+        with self._context():
+            self.plot = self.gui.add_uplot(
+                data, spec, title="speed [m/s] over s [m]", aspect=1.6, order=order, scales=_PLAIN_X
+            )
+
+    def show_gg(self, replay: ReplayData | None) -> None:
+        """Draw the g-g plot of ``replay`` (the paper's approximation, the berline, mu 1: what the
+        viewer's Drive button uses) in the plot area; nothing without a replay."""
+        if replay is None or replay.ax_mps2 is None:
+            return
+        from .drive_figures import GGPoints, gg_image  # matplotlib only when a figure is drawn
+
+        approx = paper_approximation()
+        pts = GGPoints.from_arrays(
+            replay.ax_mps2, replay.ay_mps2, replay.apsi_radps2, replay.vx_mps, approx, berline(), 1.0
+        )
+        self.gg.image = gg_image(pts, approx)
+        self.gg_summary = pts.summary()

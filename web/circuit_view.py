@@ -1,11 +1,12 @@
 """The circuit view: a closed-loop run replayed in real time on its track.
 
 Replays come from a :class:`~nearlimits.web.replays.ReplayStore` (every drive the Runtime ran,
-from any front end, plus replay files). Scene coordinates are the track's metres (X east, Y north,
-z up). Up to two replays play side by side on the same track (say, the 2DI planner against the
-kinematic bicycle) with one clock. The Drive button submits a job to the Runtime's job manager:
-the API lists it (``GET /api/jobs``), it can be cancelled, and a full queue is refused with the
-API's 429 message.
+from any front end, plus replay files); race lines and checked trajectories from the Runtime's
+registry are drawn over the track, and replay A's g-g plot in the plot area (``LineOverlay``).
+Scene coordinates are the track's metres (X east, Y north, z up). Up to two replays play side by
+side on the same track (say, the 2DI planner against the kinematic bicycle) with one clock. The
+Drive button submits a job to the Runtime's job manager: the API lists it (``GET /api/jobs``), it
+can be cancelled, and a full queue is refused with the API's 429 message.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 from nearlimits.core import NearLimitsError
 from nearlimits.services import DriveInputs, Job, QueueFull, Runtime
 
-from .circuit_scene import CAR_COLORS, CAR_HEIGHT_M, CircuitScene
+from .circuit_scene import CAR_COLORS, CAR_HEIGHT_M, CircuitScene, LineOverlay
 from .replays import ReplayData, ReplayStore, polyline_segments, speed_trail, yaw_quaternion
 
 PLAYBACK_HZ = 30.0
@@ -68,6 +69,8 @@ class CircuitPanel:
         self.root = root
         self.gui = gui
         self._build_controls(gui)
+        self.overlay = LineOverlay(gui, self.view, runtime.racelines if runtime is not None else None, self._context)
+        """Race lines and checked trajectories of the Runtime, and the g-g plot of replay A."""
         self._lock = threading.Lock()
         self._t = 0.0
         self._closed = False
@@ -150,6 +153,7 @@ class CircuitPanel:
         """Stop the clock, cancel this tab's drive job and stop following the stores."""
         self._closed = True
         self.cancel_drive()
+        self.overlay.close()
         for listeners, cb in (
             (self.store.listeners, self._store_changed),
             (self.runtime.tracks.listeners if self.runtime else [], self._tracks_changed),
@@ -198,6 +202,7 @@ class CircuitPanel:
             self._t = 0.0
             self._set_slider(0.0)
             self._draw_plots(replays)
+            self.overlay.show_gg(replays[0] if replays else None)
             self._draw_frame(force=True)
             if self._camera is not None and self._visible:
                 self.frame_camera(self._camera)

@@ -43,6 +43,10 @@ class ReplayData:
     obstacles: tuple[tuple[float, float, float], ...]
     """(X m, Y m, radius m)."""
     track: str | None
+    ax_mps2: np.ndarray | None = None
+    """Longitudinal CoM acceleration in the body frame, v_x_dot - yaw_rate v_y (from the log), m/s^2."""
+    apsi_radps2: np.ndarray | None = None
+    """Yaw acceleration, rad/s^2 (from the log's yaw rate)."""
 
     @property
     def duration_s(self) -> float:
@@ -74,16 +78,12 @@ class ReplayData:
         if np.any(np.diff(t) <= 0.0):
             raise _err("replay.t_s", "must be strictly increasing")
         vx = arrays["vx"]
+        vy = replay.get("vy")
+        r = replay.get("yaw_rate")
+        ok = vy is not None and r is not None and len(vy) == n and len(r) == n
+        ax, ay, apsi = body_accelerations(t, vx, vy if ok else None, r if ok else None, arrays["psi"])
         if "ay_mps2" in replay:
             ay = np.asarray(replay["ay_mps2"], dtype=float).reshape(-1)
-        elif "vy" in replay and "yaw_rate" in replay:
-            vy = np.asarray(replay["vy"], dtype=float).reshape(-1)
-            r = np.asarray(replay["yaw_rate"], dtype=float).reshape(-1)
-            ay = np.gradient(vy, t) + r * vx
-        else:
-            # Without the body velocities: the path's curvature times speed squared.
-            psi_u = np.unwrap(arrays["psi"])
-            ay = np.gradient(psi_u, t) * vx
         plans = []
         for k, p in enumerate(replay.get("plans") or ()):
             try:
@@ -113,6 +113,8 @@ class ReplayData:
             tuple(plans),
             tuple(obstacles),
             track_name,
+            np.nan_to_num(ax),
+            np.nan_to_num(apsi),
         )
 
     def pose(self, t: float) -> tuple[float, float, float, float]:
@@ -146,6 +148,37 @@ def _obstacle_xy(o: Any, track, k: int) -> tuple[float, float, float]:
         x, y = track.from_frenet(np.asarray([float(o["s_m"])]), np.asarray([float(o.get("n_m", 0.0))]))
         return float(np.asarray(x).reshape(-1)[0]), float(np.asarray(y).reshape(-1)[0]), r
     raise _err(field, "needs X and Y, or s_m and n_m with a known track")
+
+
+def body_accelerations(t_s, vx_mps, vy_mps=None, yaw_rate_radps=None, psi_rad=None):
+    """(a_x, a_y m/s^2, a_psi rad/s^2) of the CoM in the body frame from a log: a_x = v_x_dot - r v_y,
+    a_y = v_y_dot + r v_x, a_psi = r_dot (time derivatives by central differences). Without v_y and
+    the yaw rate r: r from the heading psi (rad) and v_y = 0."""
+    t, vx = np.asarray(t_s, dtype=float), np.asarray(vx_mps, dtype=float)
+    if vy_mps is None or yaw_rate_radps is None:
+        r = np.gradient(np.unwrap(np.asarray(psi_rad, dtype=float)), t)
+        vy = np.zeros_like(vx)
+    else:
+        vy, r = np.asarray(vy_mps, dtype=float), np.asarray(yaw_rate_radps, dtype=float)
+    return np.gradient(vx, t) - r * vy, np.gradient(vy, t) + r * vx, np.gradient(r, t)
+
+
+def coloured_path(x_m, y_m, values, lo: float, hi: float, closed: bool, z_m: float = 0.08, cmap: str = "viridis"):
+    """Line segments (k, 2, 3) along the points (x, y) at height z_m and their colours (k, 2, 3) by
+    ``values`` mapped from [lo, hi] through ``cmap`` (a closed path joins its last point to the first)."""
+    xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
+    col = _scene.colormap(np.asarray(values, dtype=float), lo, hi, cmap)
+    if closed:
+        col = np.vstack([col, col[:1]])
+    return polyline_segments(xy, z_m, closed), np.stack([col[:-1], col[1:]], axis=1)
+
+
+def marked_runs(x_m, y_m, mask, z_m: float = 0.25) -> np.ndarray:
+    """Line segments (k, 2, 3) joining consecutive points that are both flagged in ``mask``."""
+    m = np.asarray(mask, dtype=bool)
+    both = m[:-1] & m[1:]
+    seg = polyline_segments(np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)]), z_m, False)
+    return seg[both]
 
 
 def yaw_quaternion(psi_rad: float) -> tuple[float, float, float, float]:
