@@ -4,7 +4,11 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+
+from nearlimits.core.vehicle import GRAVITY_MPS2
+from nearlimits.storage import data_path
 
 CLI = [sys.executable, "-c", "from nearlimits.server.cli import main; main()"]
 
@@ -37,6 +41,7 @@ def test_simulate_writes_the_trajectory(tmp_path):
         (["--vx", "10", "--tf", "0", "--steer", "45", "--duration", "1"], "steer: must be in [-30, 30] deg"),
         (["--vx", "10", "--tf", "0", "--mu", "3", "--duration", "1"], "mu: must be in [0.05, 1.5]"),
         (["--vx", "10", "--tf", "0", "--duration", "1", "--vehicle", "missing.json"], "does not exist"),
+        (["--vx", "10", "--tf", "0", "--duration", "1", "--tire", "missing.tir"], "does not exist"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(tmp_path, args, message):
@@ -45,3 +50,29 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, args, message):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], proc.stderr
     assert not (tmp_path / "x.json").exists()
+
+
+def _steady_lateral_accel(path) -> float:
+    """Mean a_Y = v_x r + dv_y/dt over the last 0.5 s of a run, m/s^2."""
+    d = json.loads(path.read_text())
+    t, vx, vy, r = (np.asarray(d[k]) for k in ("t", "vx", "vy", "yaw_rate"))
+    ay = vx * r + np.gradient(vy, t)
+    return float(ay[t >= t[-1] - 0.5].mean())
+
+
+def test_tire_option_raises_the_saturated_cornering_limit(tmp_path):
+    """8 deg of steering at 20 m/s asks for far more than the grip (v^2 delta / L = 19 m/s^2), so the
+    car corners at its tires' limit: the berline on CommonRoad's tire (mu_y 1.0489 at every load)
+    holds more lateral acceleration than on the book tire (mu_y 0.96 at its front load), and
+    neither exceeds its tire's peak mu_y g."""
+    ay = {}
+    for label, extra in (("book", []), ("adams", ["--tire", str(data_path("tires", "commonroad-adams.tir"))])):
+        out = tmp_path / f"{label}.json"
+        proc = simulate("--vx", "20", "--tf", "0", "--steer", "8", "--duration", "2", "--out", str(out), *extra)
+        assert proc.returncode == 0, proc.stderr
+        ay[label] = _steady_lateral_accel(out)
+        assert json.loads(out.read_text())["inputs"]["vehicle"] == (
+            "berline" if label == "book" else "berline + commonroad-adams"
+        )
+    assert ay["adams"] > 1.08 * ay["book"]
+    assert ay["book"] < 0.99 * GRAVITY_MPS2 and ay["adams"] < 1.0489 * GRAVITY_MPS2

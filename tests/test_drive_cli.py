@@ -29,6 +29,9 @@ def _run(*args, timeout=300):
         (["drive", "--planner", "2di", "--track", "/nonexistent.csv", "--out", "x.json"], "does not exist"),
         (["drive", "--out", "x.json"], "planner"),
         (["compare", "--out", "d", "--segment-m", "5"], "segment"),
+        (["drive", "--planner", "2di", "--mu", "3", "--out", "x.json"], "mu"),
+        (["compare", "--out", "d", "--mu", "0", "--segment-m", "60"], "mu"),
+        (["drive", "--planner", "2di", "--tire", "/nonexistent.tir", "--out", "x.json"], "nonexistent.tir"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(tmp_path, args, needle):
@@ -89,3 +92,19 @@ def test_compare_writes_table_and_figures(tmp_path):
     for png in ("fig8_speed.png", "fig9_compute_time.png"):
         data = (tmp_path / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(data) < 300_000
+
+
+def test_drive_on_a_wet_road_brakes_for_turn_1_within_its_grip(tmp_path):
+    """--mu 0.5 is the plant's road and the planner's: from 10 m/s down Spielberg's 400 m start
+    straight into turn 1 (radius 13 m), the 2DI plans with half the grip, so the car stays on the
+    track, and no tire gives more than mu_y F_z: lateral acceleration within 0.5 g (the book tire's
+    peak mu_y is below 1 at the berline's loads). Measured: 0 violations, max a_y 3.95 m/s^2, max
+    lateral error 0.002 m; with the plant's mu alone (the planner planning on mu 1) the car left the
+    track by 3.66 m in turn 1. About 80 s here."""
+    out = tmp_path / "wet.json"
+    p = _run("drive", "--planner", "2di", "--mu", 0.5, "--segment-m", 520, "--out", out, "--quiet", timeout=600)
+    assert p.returncode == 0, p.stderr
+    m = json.loads(out.read_text())
+    assert m["completed"] and m["track_violations"] == 0 and m["collisions"] == 0
+    assert m["max_lateral_accel_mps2"] <= 0.5 * 9.81
+    assert m["max_lateral_accel_mps2"] >= 0.3 * 9.81  # it did corner near the wet limit
