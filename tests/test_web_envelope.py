@@ -308,3 +308,23 @@ def test_orange_solid_is_drawn_at_the_chosen_friction(viser_server):
     finally:
         panel.close()
         panel.join()
+
+
+def test_uploaded_vehicles_are_offered_in_the_envelope_dropdown(tmp_path):
+    import json
+
+    from nearlimits.services import Runtime
+    from nearlimits.web.viewer_app import ViewerApp
+
+    runtime = Runtime.create(tmp_path, sampler=fake_sampler)
+    entry, heavy = runtime.vehicles.add_vehicle(json.dumps({"mass_kg": 2400.0}).encode(), "heavy berline.json")
+    app = ViewerApp(runtime, port=0)
+    try:
+        choices = app.vehicle_choices()
+        label = f"heavy berline ({entry.id})"
+        assert list(choices)[:2] == ["berline", "bmw_320i"] and choices[label] == entry.id
+        # The panel's lookup resolves the label to the stored vehicle, so its query samples that car.
+        assert app._vehicle(choices[label]) == heavy and heavy.mass_kg == 2400.0
+        assert app._vehicle(choices["berline"]) == berline()
+    finally:
+        app.stop()

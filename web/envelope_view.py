@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from nearlimits.core import preset
+from nearlimits.core import VehicleParams, preset
 from nearlimits.core.approximation import paper_approximation
 from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, EnvelopeResult, Envelopes
 
@@ -185,8 +185,12 @@ class EnvelopePanel:
         approximation=None,
         coarse_samples: int = COARSE_SAMPLES,
         root: str = "/envelope",
+        vehicle_lookup: Callable[[str], VehicleParams] = preset,
     ):
         self.envelopes = envelopes
+        self.vehicle_lookup = vehicle_lookup
+        """The VehicleParams of a dropdown entry (presets by default; the viewer passes the
+        runtime's vehicle store, so uploaded vehicles are offered too)."""
         self.approximation = approximation or paper_approximation()
         self.coarse_samples = coarse_samples
         self.view = EnvelopeScene(scene, root)
@@ -238,7 +242,7 @@ class EnvelopePanel:
     def query(self, n_samples: int) -> EnvelopeQuery:
         """What the sliders say, for ``n_samples`` samples of seed 0 (the API's default seed)."""
         return EnvelopeQuery(
-            preset(str(self.vehicle.value)),
+            self.vehicle_lookup(str(self.vehicle.value)),
             clamped(self.vx),
             clamped(self.vy),
             clamped(self.mu),
@@ -394,9 +398,9 @@ class EnvelopePanel:
         self.legend.content = f"Colour: {legend}. Orange: {source} at this v_x.{approx_note}"
         self._current = result
         # The 2D plots (about 0.3 s of matplotlib) go to their own thread: neither the 3D answer
-        # nor the full sampling after a coarse one waits for them. Intermediate clouds get none:
-        # each would take CPU from the sampling of the rest (the viewer's overhead over the sampler).
-        if stage == "partial":
+        # nor the full sampling after a coarse one waits for them. Intermediate clouds and the
+        # nearest-condition preview get none: each would take CPU from the sampling still to do.
+        if stage == "partial" or stage.startswith("nearest"):
             return
         title = f"{n:,} samples, v_x {q.vx_mps:g} m/s, μ {q.mu:g}"
         with self._cond:

@@ -67,6 +67,22 @@ class ViewerApp:
         """The Track a replay names (a shipped name, an id or a file), through the runtime's store."""
         return self.runtime.tracks.resolve(name)
 
+    def vehicle_choices(self) -> dict[str, str]:
+        """Dropdown label -> vehicle id: the offered presets, then the runtime store's uploaded
+        vehicles (labelled 'name (id)'), as they are when a tab opens."""
+        choices = {name: name for name in self.vehicles}
+        store = getattr(self.runtime, "vehicles", None)
+        if store is not None:
+            for entry in store.entries("vehicle"):
+                if entry.source != "preset":
+                    choices[f"{entry.name} ({entry.id})"] = entry.id
+        return choices
+
+    def _vehicle(self, vehicle_id: str):
+        """The VehicleParams of a preset name or an uploaded vehicle's id (through the store)."""
+        store = getattr(self.runtime, "vehicles", None)
+        return preset(vehicle_id) if store is None or vehicle_id in PRESETS else store.vehicle(vehicle_id)
+
     def warm_up(self, vehicle: str | None = None, vx_mps: float = 20.0) -> threading.Thread:
         """In the background, compile every program a slider move can ask for, so that no move
         compiles: one chunk at a speed of each sub-step count over the v_x slider's range (1, 2
@@ -100,8 +116,14 @@ class ViewerApp:
         view = gui.add_dropdown("View", options=VIEWS, initial_value=VIEWS[0])
         env_folder = gui.add_folder("Envelope")
         with env_folder:
+            choices = self.vehicle_choices()
             envelope = EnvelopePanel(
-                gui, client.scene, self.runtime.envelopes, self.vehicles, coarse_samples=self.coarse_samples
+                gui,
+                client.scene,
+                self.runtime.envelopes,
+                tuple(choices),
+                coarse_samples=self.coarse_samples,
+                vehicle_lookup=lambda label: self._vehicle(choices[label]),
             )
         circ_folder = gui.add_folder("Circuit", visible=False)
         circuit = CircuitPanel(
