@@ -13,6 +13,7 @@ qss_trajectory``), and ``core.trajectory_verdict.check_trajectory`` gives the re
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from nearlimits.core import ParameterError, VehicleParams
@@ -81,13 +82,17 @@ def prepare(inputs: CheckInputs) -> tuple[TrajectoryFile, Trajectory]:
 
 
 def check(
-    inputs: CheckInputs, ctx: WorkContext, prepared: tuple[TrajectoryFile, Trajectory] | None = None
+    inputs: CheckInputs,
+    ctx: WorkContext,
+    prepared: tuple[TrajectoryFile, Trajectory] | None = None,
+    check_function: Callable = check_trajectory,
 ) -> dict[str, Any]:
     """The check as job work: the report's JSON (``points`` included), ``markdown`` and ``source``.
-    ``prepared``: :func:`prepare`'s answer when the caller already parsed the file."""
+    ``prepared``: :func:`prepare`'s answer when the caller already parsed the file;
+    ``check_function``: ``check_trajectory`` or a test's stand-in with its signature."""
     data, traj = prepared if prepared is not None else prepare(inputs)
     ctx.progress(0.05)
-    report = check_trajectory(
+    report = check_function(
         traj,
         inputs.vehicle,
         inputs.approximation,
@@ -128,7 +133,7 @@ def submit(
     a bound is reached."""
 
     def work(ctx: WorkContext) -> dict[str, Any]:
-        result = check(inputs, ctx, prepared)
+        result = check(inputs, ctx, prepared, runtime.racelines.check_function)
         if not ctx.cancelled():
             runtime.racelines.add(entry_name(result), "check", result, inputs.track, ctx.job_id)
         return result

@@ -25,6 +25,7 @@ from nearlimits.core.raceline import MARGIN_M, RaceLine, centreline, min_curvatu
 from nearlimits.core.raceline_mintime import min_time_line
 from nearlimits.core.speed_profile import grip_limits
 from nearlimits.core.track import Track
+from nearlimits.core.trajectory_verdict import check_trajectory
 from nearlimits.storage.trajectory import format_race_trajectory, from_race_line
 
 from .inputs import jsonable
@@ -124,9 +125,10 @@ def result_dict(line: RaceLine, base: RaceLine, track_name: str, vehicle_name: s
     )
 
 
-def compute(inputs: RaceLineInputs, ctx: WorkContext) -> dict[str, Any]:
-    """The race line as job work: :func:`compute_line` then :func:`result_dict`."""
-    line, base = compute_line(inputs, ctx)
+def compute(inputs: RaceLineInputs, ctx: WorkContext, line_function: Callable = compute_line) -> dict[str, Any]:
+    """The race line as job work: ``line_function`` (:func:`compute_line` or a test's stand-in with
+    its signature) then :func:`result_dict`."""
+    line, base = line_function(inputs, ctx)
     return result_dict(line, base, inputs.track.name, inputs.vehicle.name, inputs.track_id)
 
 
@@ -145,10 +147,17 @@ class RaceLineEntry:
 
 class RaceLineRegistry:
     """Race lines and checked trajectories in arrival order (at most ``max_entries``, oldest
-    dropped), with listeners called with each new entry (the viewer's panels)."""
+    dropped), with listeners called with each new entry (the viewer's panels).
 
-    def __init__(self, max_entries: int = 50):
+    It also holds the functions the race-line and check jobs call, ``line_function``
+    (:func:`compute_line`) and ``check_function`` (``core.trajectory_verdict.check_trajectory``):
+    the core's unless a test hands in stand-ins (as ``Runtime.closed_loop`` for drives), e.g. a
+    job that runs until cancelled, without a minute of IPOPT that no cancel interrupts."""
+
+    def __init__(self, max_entries: int = 50, line_function: Callable = compute_line, check_function=None):
         self.max_entries = int(max_entries)
+        self.line_function = line_function
+        self.check_function = check_function if check_function is not None else check_trajectory
         self._entries: dict[str, RaceLineEntry] = {}
         self._lock = threading.Lock()
         self.listeners: list[Callable[[RaceLineEntry], None]] = []
@@ -202,7 +211,7 @@ def submit(runtime: Runtime, inputs: RaceLineInputs, client: str | None = None, 
     a bound is reached."""
 
     def work(ctx: WorkContext) -> dict[str, Any]:
-        result = compute(inputs, ctx)
+        result = compute(inputs, ctx, runtime.racelines.line_function)
         if not ctx.cancelled():
             runtime.racelines.add(entry_name(result), "raceline", result, inputs.track, ctx.job_id)
         return result

@@ -11,6 +11,7 @@ Cost: about 10 s.
 from __future__ import annotations
 
 import json
+import threading
 import time
 
 import numpy as np
@@ -121,3 +122,25 @@ def test_raceline_request_errors_name_the_field(client):
     assert r.status_code == 404 and "track" in field_errors(r)
     r = client.get(f"/api/racelines/{'0' * 32}.csv")
     assert r.status_code == 404 and "id" in field_errors(r)
+
+
+def test_a_cancelled_raceline_job_stops_between_stages_and_keeps_nothing(tmp_path):
+    app = make_app(tmp_path)
+    started = threading.Event()
+
+    def endless(inputs, ctx):  # compute_line's signature; a stage that never ends by itself
+        started.set()
+        while True:
+            time.sleep(0.01)
+            ctx.progress(0.5)  # raises Cancelled once the job is cancelled
+
+    runtime = app.state.runtime
+    runtime.racelines.line_function = endless
+    with TestClient(app, base_url="http://localhost") as client:
+        job_id = client.post("/api/jobs/raceline", json={"track": "spielberg"}).json()["id"]
+        assert started.wait(30.0)
+        assert client.delete(f"/api/jobs/{job_id}").status_code == 200
+        assert _finished(client, job_id, 10.0)["status"] == "cancelled"
+        assert runtime.racelines.entries() == []
+        r = client.get(f"/api/racelines/{job_id}.csv")
+        assert r.status_code == 409 and "cancelled" in field_errors(r)["id"]

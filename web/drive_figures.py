@@ -21,10 +21,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from nearlimits.core import VehicleParams  # noqa: E402
-from nearlimits.core.approximation import ConvexApproximation  # noqa: E402
+from nearlimits.core.approximation import ConvexApproximation, paper_approximation  # noqa: E402
 from nearlimits.core.tracking import braking_capability  # noqa: E402
 from nearlimits.core.trajectory_check import usage_matrix  # noqa: E402
-from nearlimits.core.vehicle import GRAVITY_MPS2  # noqa: E402
+from nearlimits.core.vehicle import GRAVITY_MPS2, berline  # noqa: E402
 
 from .replays import body_accelerations  # noqa: E402
 
@@ -137,7 +137,16 @@ def table1_markdown(rows: Sequence[Mapping]) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["GGPoints", "compute_time_figure", "gg_figure", "gg_image", "lap_window", "speed_figure", "table1_markdown"]
+__all__ = [
+    "GGPoints",
+    "compute_time_figure",
+    "gg_figure",
+    "gg_image",
+    "gg_lap_figure",
+    "lap_window",
+    "speed_figure",
+    "table1_markdown",
+]
 
 
 # ------------------------------------------------------------------------------------------- g-g
@@ -226,11 +235,10 @@ def _draw_gg(ax, pts: GGPoints, approximation: ConvexApproximation, speeds_mps, 
     ax.plot(g * np.cos(th), g * np.sin(th), color="#1f77b4", lw=0.8, alpha=0.6, label=f"friction circle {pts.mu:g} g")
     s = pts.summary()
     ax.set_title(
-        title
-        or f"g-g: {s['inside']} of {s['points']} points inside the approximation\n"
+        f"{title or 'g-g'}\n{s['inside']} of {s['points']} points inside the approximation at mu {pts.mu:g}; "
         f"friction circle used {100 * s['friction_usage_mean']:.0f} % on average, "
         f"{100 * s['share_above_0_9']:.0f} % of the time above 90 %",
-        fontsize=9,
+        fontsize=8,
     )
     ax.set_xlabel("lateral acceleration a_y (m/s²)")
     ax.set_ylabel("longitudinal acceleration a_x (m/s²)")
@@ -256,3 +264,17 @@ def gg_image(pts: GGPoints, approximation, width_px: int = 640, speeds_mps=GG_SP
     rgb = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
     plt.close(fig)
     return rgb
+
+
+def gg_lap_figure(run: Mapping, inputs, path: str | Path) -> dict:
+    """The g-g plot (PNG at ``path``) of one run (``{"planner", "metrics", "replay"}`` of the drive
+    service) driven with ``inputs`` (``services.DriveInputs``: its approximation, vehicle and mu):
+    its flying lap (:func:`lap_window`), or the whole run without a lap. Returns the counts."""
+    approx = inputs.approximation if inputs.approximation is not None else paper_approximation()
+    vehicle = inputs.vehicle if inputs.vehicle is not None else berline()
+    window = lap_window(run["metrics"])
+    laps = len(run["metrics"].get("lap_times_s") or ())
+    part = "whole run" if window is None else ("flying lap" if laps >= 2 else "first lap")
+    pts = GGPoints.from_replay(run["replay"], approx, vehicle, inputs.mu, window)
+    title = f"g-g: {run.get('planner', 'closed loop')} planner, {part} on {inputs.track.name}"
+    return gg_figure(pts, approx, path, title)[1]

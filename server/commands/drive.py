@@ -52,7 +52,7 @@ def run_compare(
     from nearlimits.services import WorkContext
     from nearlimits.services.drives import DriveInputs, compare
     from nearlimits.storage import default_obstacles, write_json, write_text
-    from nearlimits.web.drive_figures import compute_time_figure, speed_figure, table1_markdown
+    from nearlimits.web.drive_figures import compute_time_figure, gg_lap_figure, speed_figure, table1_markdown
 
     if obstacles is None:
         obstacles = default_obstacles(track)
@@ -73,6 +73,8 @@ def run_compare(
         for planner, run in result["runs"].items():
             rows.append({"planner": planner, "obstacles": with_obstacles, "metrics": run["metrics"]})
             write_json(out_dir / f"replay-{planner}{'-obstacles' if with_obstacles else ''}.json", run["replay"])
+            if planner == "2di" and not with_obstacles:
+                gg_run = (run, inputs)  # fig_gg.png: the proposed planner's (flying) lap, no obstacles
     scope = f"{laps} lap(s)" if segment_m is None else f"{segment_m:.0f} m segment"
     first = rows[0]["metrics"]
     md = [
@@ -108,6 +110,7 @@ def run_compare(
         deadline_ms=first["deadline_ms"],
         title=f"Fig. 9: compute time per replan with {len(obstacles)} obstacles, {track.name}",
     )
+    gg_lap_figure(*gg_run, out_dir / "fig_gg.png")
     return {"rows": summary, "dir": str(out_dir)}
 
 
