@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import http.client
+import logging
 import os
 import signal
 import socket
@@ -73,6 +75,40 @@ def test_client_that_disconnects_leaves_no_work_running(base_url):
     r = httpx.post(base_url + "/api/envelope", json=body, timeout=120)
     assert r.status_code == 200 and r.json()["summary"]["cached"] is False
     assert httpx.post(base_url + "/api/envelope", json=body, timeout=120).json()["summary"]["cached"] is True
+
+
+class _Records(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.ERROR)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record):
+        self.records.append(record)
+
+
+def test_a_500_keeps_the_connection_and_is_logged_once(base_url):
+    records = _Records()
+    loggers = [logging.getLogger(n) for n in ("uvicorn.error", "uvicorn", "nearlimits.server", "")]
+    for lg in loggers:
+        lg.addHandler(records)
+    try:
+        host, port = base_url.removeprefix("http://").split(":")
+        conn = http.client.HTTPConnection(host, int(port), timeout=10)
+        conn.request("GET", "/api/jobs/debug/raise")
+        r = conn.getresponse()
+        body = r.read()
+        assert r.status == 500 and b"RuntimeError" in body and r.getheader("connection") != "close"
+        sock = conn.sock
+        assert sock is not None  # the server did not close the keep-alive connection
+        conn.request("GET", "/api/health")
+        r = conn.getresponse()
+        assert r.status == 200 and conn.sock is sock and b'"ok"' in r.read()
+        conn.close()
+    finally:
+        for lg in loggers:
+            lg.removeHandler(records)
+    tracebacks = {id(rec) for rec in records.records if rec.exc_info}
+    assert len(tracebacks) == 1, [rec.getMessage() for rec in records.records]
 
 
 def test_serve_command_prints_urls_and_stops_on_ctrl_c(tmp_path):
