@@ -5,6 +5,8 @@
   removes it.
 - A checked trajectory (services.checks) is drawn coloured by usage, the pieces over 100 % raised
   in red and labelled with their arc length.
+- The panel's race-line button computes the chosen (uploaded) circuit's line as a Runtime job and
+  draws it when it finishes.
 - The g-g plot counts a lap's points inside and outside the approximation: a car circling R = 50 m
   at 15 m/s asks a_y = v^2/R = 4.5 m/s^2 (inside, 46 % of the friction circle at mu = 1), at 25 m/s
   12.5 m/s^2 (outside the paper's 9 m/s^2); the figure is written as a PNG, and the panel draws the
@@ -117,3 +119,26 @@ def test_the_g_g_lap_window_is_the_flying_lap():
     assert lap_window({"lap_times_s": []}) is None
     assert lap_window({"lap_times_s": [60.0]}) == (0.0, 60.0)
     assert lap_window({"lap_times_s": [60.0, 55.0, 54.0]}) == (115.0, 169.0)
+
+
+def test_the_race_line_button_computes_the_chosen_track_s_line_as_a_job(viser_server, tmp_path):
+    runtime = Runtime.create(tmp_path)
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    x, y = 150 * np.cos(t), 80 * np.sin(t) * (1 + 0.3 * np.cos(2 * t))
+    rows = "".join(f"{a:.6f},{b:.6f},5.0,5.0\n" for a, b in zip(x, y, strict=True))
+    track_id, _ = runtime.tracks.add("# x_m,y_m,w_tr_right_m,w_tr_left_m\n" + rows, "egg")
+    store = ReplayStore(runtime.replays, track_loader=runtime.tracks.resolve)
+    panel = CircuitPanel(viser_server.gui, viser_server.scene, store, runtime=runtime, root="/test_rl_button")
+    try:
+        panel.track.value = next(label for label in panel.track.options if track_id in label)
+        job = panel.overlay.compute()
+        assert job is not None and job.kind == "raceline"
+        assert _wait(lambda: "line" in panel.view.overlay, 60.0), job.error
+        entry = panel.overlay.selected()
+        assert entry.job_id == job.id and entry.result["track_id"] == track_id
+        assert entry.result["lap_time_s"] < entry.result["centreline_lap_time_s"]  # a race line, not the centre
+        assert [j.id for j in runtime.jobs.list()] == [job.id]  # a job of the Runtime (GET /api/jobs lists it)
+    finally:
+        panel.close()
+        panel.join()
+        runtime.close()

@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from nearlimits.core import NearLimitsError
 from nearlimits.core.approximation import paper_approximation
 from nearlimits.core.vehicle import berline
+from nearlimits.services import QueueFull, racelines
 
 from .replays import ReplayData, coloured_path, marked_runs, polyline_segments, track_surface
 
@@ -163,16 +165,24 @@ class CircuitScene:
 
 
 class LineOverlay:
-    """The overlay's controls in a circuit tab (see the module doc). ``registry``: the Runtime's
-    race-line registry (None: nothing to choose); ``context()``: the tab folder's context, entered
-    to add elements from another thread."""
+    """The overlay's controls in a circuit tab (see the module doc). ``runtime``: the Runtime whose
+    race-line registry it shows (None: nothing to choose); ``context()``: the tab folder's context,
+    entered to add elements from another thread; ``track_of()``: (Track, track id, client) of the
+    tab's chosen circuit, for the race-line button (None: no button)."""
 
-    def __init__(self, gui, view: CircuitScene, registry=None, context: Callable[[], Any] = contextlib.nullcontext):
-        self.gui, self.view, self.registry, self._context = gui, view, registry, context
+    def __init__(
+        self, gui, view: CircuitScene, runtime=None, context: Callable[[], Any] = contextlib.nullcontext, track_of=None
+    ):
+        self.gui, self.view, self.runtime, self._context = gui, view, runtime, context
+        self.registry = registry = runtime.racelines if runtime is not None else None
+        self._track_of = track_of
         names = tuple(e.name for e in registry.entries()) if registry is not None else ()
         with self._context():
             self.choice = gui.add_dropdown("Race line / check", options=(NONE, *names), initial_value=NONE)
             self.show = gui.add_checkbox("Show race line / check", initial_value=True)
+            self.compute_button = gui.add_button(
+                "Race line of the track (min-curvature)", disabled=runtime is None or track_of is None
+            )
             self.legend = gui.add_markdown("")
             self.plot = gui.add_uplot(
                 (np.zeros(2), np.zeros(2)), ({"label": "s [m]"}, {"label": "-"}), title="speed [m/s] over s [m]",
@@ -184,8 +194,28 @@ class LineOverlay:
         """Counts inside / outside the approximation of the last g-g drawn (``GGPoints.summary``)."""
         self.choice.on_update(lambda _e: self.draw())
         self.show.on_update(lambda _e: self.draw())
+        self.compute_button.on_click(lambda _e: self.compute())
         if registry is not None:
             registry.listeners.append(self._registered)
+
+    def compute(self):
+        """Submit a race-line job (min-curvature, the berline, the paper's approximation, mu 1) for
+        the tab's circuit; the finished line is offered and drawn. Returns the job, or None when it
+        was refused (the legend says why)."""
+        if self.runtime is None or self._track_of is None or self.compute_button.disabled:
+            return None
+        try:
+            track, track_id, client = self._track_of()
+            inputs = racelines.RaceLineInputs(track, berline(), paper_approximation(), track_id=track_id)
+            job = racelines.submit(self.runtime, inputs, client)
+        except QueueFull as exc:  # the API's 429, in the panel
+            self.legend.content = f"**Race line refused:** jobs: {exc}"
+            return None
+        except (NearLimitsError, KeyError) as exc:
+            self.legend.content = f"**Race line refused:** {exc}"
+            return None
+        self.legend.content = f"Race-line job {job.id[:8]} queued for {track.name}: drawn when it finishes"
+        return job
 
     def close(self) -> None:
         if self.registry is not None:

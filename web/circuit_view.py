@@ -69,7 +69,7 @@ class CircuitPanel:
         self.root = root
         self.gui = gui
         self._build_controls(gui)
-        self.overlay = LineOverlay(gui, self.view, runtime.racelines if runtime is not None else None, self._context)
+        self.overlay = LineOverlay(gui, self.view, runtime, self._context, self._chosen_track)
         """Race lines and checked trajectories of the Runtime, and the g-g plot of replay A."""
         self._lock = threading.Lock()
         self._t = 0.0
@@ -255,7 +255,7 @@ class CircuitPanel:
         planners = PLANNER_CHOICES.get(str(self.planner.value), PLANNER_CHOICES["both"])
         # GUI values come from the browser: clamp them to the slider's own range server-side.
         seconds = min(max(float(self.drive_time.value), self.drive_time.min), self.drive_time.max)
-        client = f"viewer:{getattr(getattr(self.gui, '_owner', None), 'client_id', id(self))}"
+        client = self._client()
         try:
             track = self.runtime.tracks.load(track_choices(self.runtime)[str(self.track.value)])
             inputs = DriveInputs(track=track, planner=planners[0], max_time_s=seconds)
@@ -278,6 +278,15 @@ class CircuitPanel:
         )
         self._drive_thread.start()
         return job
+
+    def _client(self) -> str:
+        """This tab's client id for the per-client job bound: 'viewer:<viser client id>'."""
+        return f"viewer:{getattr(getattr(self.gui, '_owner', None), 'client_id', id(self))}"
+
+    def _chosen_track(self):
+        """(Track, track id, client) of the Track dropdown (a race-line job's inputs)."""
+        track_id = track_choices(self.runtime)[str(self.track.value)]
+        return self.runtime.tracks.load(track_id), track_id, self._client()
 
     def cancel_drive(self) -> None:
         """Cancel this tab's drive job (queued or running), as DELETE /api/jobs/{id} would."""
