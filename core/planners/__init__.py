@@ -23,7 +23,8 @@ def make_planner(name: str, track, vehicle=None, approximation=None, **options) 
     paper's constants when None) or "kinematic" (kinematic bicycle, uses ``vehicle``, the berline
     when None). ``options`` go to the planner's constructor (horizon_s, step_s, max_iter, ...),
     among them ``mu`` (road friction: approximation, braking and speed bound) and ``viability``
-    ("raceline" (default), "centreline", a RaceLine or an array of m/s per track sample)."""
+    ("centreline" (default), "raceline", a RaceLine or an array of m/s per track sample; why the
+    default: docs/near-limit-laps.md)."""
     if name == "2di":
         return DoubleIntegratorPlanner(track, approximation=approximation, vehicle=vehicle, **options)
     if name == "kinematic":

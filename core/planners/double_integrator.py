@@ -34,10 +34,11 @@ Consistency with the car (documented choices):
 - ``mu`` (road friction, default: the approximation's own): the approximation becomes
   ``approximation.at_friction(mu)`` (the one friction rule: every bound scaled), the straight-line
   braking ``braking_capability(vehicle, mu)`` and the viability profile follows both.
-- The viability profile (``viability``): "raceline" (default) is the QSS speed profile
+- The viability profile (``viability``): "raceline" is the QSS speed profile
   (``core.speed_profile``) of the minimum-curvature line on the planner's own limits (the
   approximation times ``approximation_margin`` at mu, the straight-line braking), mapped onto the
-  track's s; "centreline" is the friction-ellipse pass along the centreline with a_lat = margin *
+  track's s; "centreline" (the default: with the race line's bound the car left Spielberg 7 times
+  by up to 2.1 m, docs/near-limit-laps.md) is the friction-ellipse pass along the centreline with a_lat = margin *
   beta, braking = min(margin alpha, -margin a_X^min(v_mid), straight_braking) and a_X^max(v) * margin.
 """
 
@@ -79,7 +80,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
         approximation_margin: float = 0.95,
         straight_braking_mps2: float | None = None,
         mu: float | None = None,
-        viability="raceline",
+        viability="centreline",
         **options,
     ):
         if approximation is None:
@@ -158,7 +159,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
             (ax - m * a.ax_min(vx), 0.0, ca.inf),
             (ax - m * a.ax_max(vx), -ca.inf, 0.0),
         ]
-        for row, bi in zip(a.A, a.b):
+        for row, bi in zip(a.A, a.b, strict=True):
             cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, m * bi))
         return cons
 

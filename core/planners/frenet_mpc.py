@@ -54,7 +54,7 @@ class FrenetMPC:
     _guess_controls: tuple[float, ...]
 
     def __init__(self, track: Track, options: HorizonOptions, lateral_mps2: float, braking_mps2: float,
-                 accel_mps2: Callable[[float], float] | float, viability="raceline"):
+                 accel_mps2: Callable[[float], float] | float, viability="centreline"):
         if not isinstance(track, Track):
             raise ParameterError("track", f"must be a nearlimits.core.track.Track, got {type(track).__name__}")
         self.track = track

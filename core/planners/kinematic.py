@@ -80,7 +80,7 @@ class KinematicBicyclePlanner(FrenetMPC):
         approximation=None,
         straight_braking_mps2: float | None = None,
         combined: bool = True,
-        viability="raceline",
+        viability="centreline",
         **options,
     ):
         if not isinstance(vehicle, VehicleParams):

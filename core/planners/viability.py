@@ -11,7 +11,9 @@ docs/planners.md). Two sources, one array per track sample either way:
 - ``"raceline"``: the speed profile of the minimum-curvature race line (``core.raceline``), mapped
   onto the centreline's arc length: the race line's point at centreline s (its offset n(s)) has
   speed v_line(s), and v_max(s) = v_line(s). The MPC still chooses its own path; the bound says
-  how fast a path through that cross-section can be when it runs on the line.
+  how fast a path through that cross-section can be when it runs on the line, and only there: a
+  plan that reaches a braking point off the line at the line's speed may not make the corner
+  (measured in docs/near-limit-laps.md, why "centreline" is the planners' default).
 
 The race line's QSS on the planner's own limits (the approximation with its margin, at the road's
 friction, and the car's straight-line braking) takes a few seconds (the min-curvature QP and the
@@ -34,7 +36,7 @@ from ..vehicle import VehicleParams
 
 VIABILITY_SOURCES = ("raceline", "centreline")
 """Named sources of the viability profile (or pass a RaceLine, or an array per track sample)."""
-_CACHE_SIZE = 16
+_CACHE_SIZE = 32
 _RACELINES: dict[tuple, RaceLine] = {}
 
 
