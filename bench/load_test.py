@@ -4,7 +4,10 @@
 
 1. starts the server (API only, debug routes on) on a free loopback port;
 2. one cold request (includes the XLA compile), then N concurrent envelope requests with distinct
-   seeds (all computed), then the same N again (all from the cache): p50 / p95 / max latency;
+   seeds (all computed) from --clients clients (distinct X-Forwarded-For, the trusted-proxy
+   setting on), then the same N again (all from the cache): p50 / p95 / max latency, 0 errors;
+   then a further client queues more jobs than its per-client bound: the extra ones are refused
+   with 429 naming the limit (max_jobs_per_client);
 3. a client that disconnects mid-computation: time until the pool is idle again;
 4. a job that raises: marked failed, the server keeps answering;
 5. stops the server with Ctrl-C (SIGINT) and checks it exits cleanly.
@@ -41,16 +44,42 @@ def pct(values, q):
     return v[min(len(v) - 1, max(0, int(round(q / 100 * (len(v) - 1)))))]
 
 
-async def concurrent(url, bodies, timeout_s):
+def client_address(i: int) -> str:
+    """The i-th simulated client (a documentation address, RFC 5737)."""
+    return f"192.0.2.{10 + i}"
+
+
+async def concurrent(url, bodies, timeout_s, clients=1):
     async with httpx.AsyncClient(base_url=url, timeout=timeout_s) as client:
 
-        async def one(body):
+        async def one(k_body):
+            k, body = k_body
             t0 = time.perf_counter()
-            r = await client.post("/api/envelope", json=body)
+            headers = {"x-forwarded-for": client_address(k % clients)}
+            r = await client.post("/api/envelope", json=body, headers=headers)
             ok = r.status_code == 200 and len(r.json()["accelerations"]) == body["samples"]
             return time.perf_counter() - t0, ok, r.status_code, r.json()["summary"]["cached"] if ok else None
 
-        return await asyncio.gather(*(one(b) for b in bodies))
+        return await asyncio.gather(*(one(kb) for kb in enumerate(bodies)))
+
+
+def over_the_job_bound(url, client, extra=2):
+    """Queue debug jobs for one more client until its bound refuses them, plus ``extra`` more."""
+    headers = {"x-forwarded-for": client}
+    codes, refusal, ids = [], None, []
+    for _ in range(64):
+        r = httpx.post(url + "/api/jobs/debug/sleep?seconds=30", headers=headers)
+        codes.append(r.status_code)
+        if r.status_code == 202:
+            ids.append(r.json()["url"])
+        else:
+            refusal = refusal or r.json()["detail"][0]
+            extra -= 1
+            if extra < 0:
+                break
+    for job_url in ids:
+        httpx.delete(url + job_url)
+    return {"accepted": codes.count(202), "refused": codes.count(429), "first_refusal": refusal}
 
 
 def wait_idle(url, timeout_s):
@@ -68,6 +97,7 @@ def wait_idle(url, timeout_s):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--requests", type=int, default=20)
+    ap.add_argument("--clients", type=int, default=4, help="distinct clients sharing the concurrent requests")
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--vx", type=float, default=20.0)
     ap.add_argument("--timeout-s", type=float, default=600.0)
@@ -81,6 +111,7 @@ def main() -> int:
         **os.environ,
         "NEARLIMITS_DATA_DIR": data_dir,
         "NEARLIMITS_ENABLE_DEBUG_ROUTES": "true",
+        "NEARLIMITS_TRUST_FORWARDED_FOR": "true",
         "NEARLIMITS_CACHE_SIZE": str(2 * args.requests + 8),
         "PYTHONUNBUFFERED": "1",
     }
@@ -99,6 +130,7 @@ def main() -> int:
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}",
         "requests": args.requests,
+        "clients": args.clients,
         "samples": args.samples,
         "vx": args.vx,
     }
@@ -121,7 +153,7 @@ def main() -> int:
 
         bodies = [{"vx": args.vx, "samples": args.samples, "seed": i} for i in range(args.requests)]
         t0 = time.perf_counter()
-        res = asyncio.run(concurrent(url, bodies, args.timeout_s))
+        res = asyncio.run(concurrent(url, bodies, args.timeout_s, args.clients))
         wall = time.perf_counter() - t0
         lat = [x[0] for x in res]
         out["computed"] = {
@@ -134,7 +166,7 @@ def main() -> int:
             "cached": sum(bool(x[3]) for x in res),
         }
         t0 = time.perf_counter()
-        res = asyncio.run(concurrent(url, bodies, args.timeout_s))
+        res = asyncio.run(concurrent(url, bodies, args.timeout_s, args.clients))
         lat = [x[0] for x in res]
         out["cached"] = {
             "ok": sum(x[1] for x in res),
@@ -145,6 +177,10 @@ def main() -> int:
             "max_s": max(lat),
             "cached": sum(bool(x[3]) for x in res),
         }
+
+        out["job_bound"] = over_the_job_bound(url, client_address(args.clients))
+        out["job_bound"]["limit"] = health["limits"]["max_jobs_per_client"]
+        wait_idle(url, 60)
 
         # A client that gives up mid-computation: the work must stop, not run to the end.
         big = {"vx": args.vx, "samples": 200_000, "seed": 777, "include_points": False}
@@ -192,8 +228,11 @@ def main() -> int:
     )
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
+    refusal = out["job_bound"]["first_refusal"] or {}
     bad = (
         c["errors"]
+        or refusal.get("field") != "max_jobs_per_client"
+        or out["job_bound"]["accepted"] != out["job_bound"]["limit"]
         or k["errors"]
         or out["failing_job"]["status"] != "failed"
         or not out["failing_job"]["server_still_serves"]

@@ -53,13 +53,13 @@ class Settings(BaseSettings):
         description="Queued + running jobs of one client (remote address) beyond which POST gets 429.",
     )
     max_queued_requests: int = Field(
-        8,
+        24,
         ge=1,
         le=10_000,
         description="Envelope/quality computations queued or running beyond which a request gets 429.",
     )
     max_requests_per_client: int = Field(
-        2,
+        6,
         ge=1,
         le=10_000,
         description="Concurrent envelope/quality computations of one client beyond which it gets 429.",
