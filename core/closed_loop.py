@@ -71,10 +71,15 @@ def _check_obstacles(obstacles: Sequence[Obstacle]) -> tuple[Obstacle, ...]:
     return obstacles
 
 
-def _build_planner(planner, track, vehicle, approximation, planner_options, wait_for_planner):
-    """The planner object for a name ("2di", "kinematic") or the given object (anything with ``plan``)."""
+def _build_planner(planner, track, vehicle, approximation, planner_options, wait_for_planner, mu):
+    """The planner object for a name ("2di", "kinematic") or the given object (anything with ``plan``).
+
+    A planner built here plans on the road the plant drives on (``mu``) unless ``planner_options``
+    says otherwise: planning for grip the tires do not have sends the car off at the first corner.
+    """
     if isinstance(planner, str):
         options = dict(planner_options or {})
+        options.setdefault("mu", mu)
         if wait_for_planner:
             # the simulation waits for each plan: no real-time budget inside the planner either,
             # so that physical outcomes do not depend on the load of the CPU
@@ -128,7 +133,7 @@ def configure(
     replay_hz = check_number("replay_hz", replay_hz, 1.0, 1000.0, "Hz")
     obstacles = _check_obstacles(obstacles)
     gains = gains or TrackingGains()
-    planner_obj = _build_planner(planner, track, vehicle, approximation, planner_options, wait_for_planner)
+    planner_obj = _build_planner(planner, track, vehicle, approximation, planner_options, wait_for_planner, mu)
     if hasattr(planner_obj, "prepare"):
         # build the NLP variants these obstacles need before the clock runs (built on first need
         # inside the loop, one costs a missed deadline when the first obstacle comes near)

@@ -300,3 +300,17 @@ def test_obstacle_on_the_racing_line_is_avoided(spielberg, mpc_segment):
     ox, oy = spielberg.from_frenet(ob.s_m, ob.n_m)
     gap = np.hypot(np.asarray(res.replay["X"]) - ox, np.asarray(res.replay["Y"]) - oy).min()
     assert gap > ob.radius_m + VEH.half_track_m
+
+
+def test_a_built_planner_plans_on_the_plant_road(ring):
+    """drive(mu=...) is one road: a planner built by name plans on the plant's friction (its
+    approximation scaled to mu) unless planner_options names another."""
+    import inspect
+
+    defaults = {k: p.default for k, p in inspect.signature(drive).parameters.items()
+                if p.default is not inspect.Parameter.empty and k not in ("planner", "progress", "cancel")}
+    wet = configure(ring, "2di", **(defaults | {"vehicle": berline(), "mu": 0.6}))
+    assert wet.planner.mu == 0.6
+    assert wet.planner.approximation.beta_mps2 == pytest.approx(0.6 * 9.0)
+    asked = configure(ring, "2di", **(defaults | {"vehicle": berline(), "mu": 0.6, "planner_options": {"mu": 0.5}}))
+    assert asked.planner.mu == 0.5
