@@ -142,7 +142,7 @@ class CheckReport:
         ]
         lines += [f"- {r}" for r in self.reasons] + ([""] if self.reasons else [])
         lines.append(
-            f"Worst point: s = {w['s_m']:.1f} m, {100 * w['usage']:.0f} % of {w['constraint']} at "
+            f"Worst point: s = {w['s_m']:.1f} m, {100 * w['usage']:.1f} % of {w['constraint']} at "
             f"{w['v_mps']:.1f} m/s (a_x {w['ax_mps2']:.2f}, a_y {w['ay_mps2']:.2f} m/s^2, "
             f"a_psi {w['apsi_radps2']:.2f} rad/s^2)."
         )
@@ -154,7 +154,7 @@ class CheckReport:
             ]
             lines += [
                 f"| {g['start_s_m']:.1f} | {g['end_s_m']:.1f} | {g['length_m']:.1f} | {100 * g['share']:.1f} % | "
-                f"{100 * g['peak_usage']:.0f} % | {g['peak_s_m']:.1f} | {g['constraint']} |"
+                f"{100 * g['peak_usage']:.1f} % | {g['peak_s_m']:.1f} | {g['constraint']} |"
                 for g in self.fast.segments
             ]
         if self.fast.hull_usage is not None:
@@ -177,7 +177,7 @@ class CheckReport:
 
 def _reasons(fc: FastCheck, drive: DriveCheck | None) -> list[str]:
     out = [
-        f"asks {100 * g['peak_usage']:.0f} % of {g['constraint']} at s = {g['peak_s_m']:.1f} m "
+        f"asks {100 * g['peak_usage']:.1f} % of {g['constraint']} at s = {g['peak_s_m']:.1f} m "
         f"(over 100 % from {g['start_s_m']:.1f} to {g['end_s_m']:.1f} m)"
         for g in fc.segments
     ]
