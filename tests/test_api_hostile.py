@@ -3,12 +3,14 @@ layer: the numerics are stand-ins (``fake_sampler``) unless the physics decides 
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import math
 import os
 import time
 
+import httpx
 import numpy as np
 import pytest
 from _api_client import fake_sampler, field_errors, make_app
@@ -113,6 +115,29 @@ def test_listing_reads_each_metadata_file_once(client, monkeypatch):
     assert reads == []
 
 
+def test_a_large_track_answer_is_built_off_the_event_loop(tmp_path, monkeypatch):
+    """While one client's large track detail is encoded (made slow here: 1 s), health answers at once."""
+    from nearlimits.server.routers import tracks as tracks_router
+
+    real = tracks_router._detail
+    monkeypatch.setattr(tracks_router, "_detail", lambda *a: (time.sleep(1.0), real(*a))[1])
+    app = make_app(tmp_path)
+
+    async def scenario():
+        transport = httpx.ASGITransport(app=app)
+        async with httpx.AsyncClient(transport=transport, base_url="http://testserver") as c:
+            t0 = time.perf_counter()
+            slow = asyncio.ensure_future(c.get("/api/tracks/spielberg"))
+            await asyncio.sleep(0.2)  # the slow answer is being built
+            health = await c.get("/api/health")
+            waited = time.perf_counter() - t0 - 0.2
+            return (await slow).status_code, health.status_code, waited
+
+    with TestClient(app):  # the lifespan (runtime started)
+        detail, health, waited = asyncio.run(scenario())
+    assert detail == 200 and health == 200 and waited < 0.5
+
+
 def test_cross_site_upload_is_refused_and_curl_is_not(client):
     text = circle_csv(100.0, 200)
     r = upload(client, text, origin="http://evil.example")
@@ -169,7 +194,19 @@ def test_websocket_from_another_origin_is_closed(client):
     assert err.value.code == 1008
 
 
-# ------------------------------------------------------------------ schema bounds agree with core
+# ------------------------------------------------------------------ request cost, schema bounds agree with core
+@pytest.mark.parametrize(
+    "tire, field", [({"pKx1": 2.151e7}, "vehicle.tire.pKx1"), ({"pKx3": 1000.0}, "vehicle.tire.pKx3")]
+)
+@pytest.mark.parametrize("route", ["/api/envelope", "/api/vehicles/validate"])
+def test_tire_coefficients_out_of_physical_range_are_422_at_once(client, tire, field, route):
+    """The coefficients that ran both cores for minutes (pKx1) or gave a 500 (pKx3) are refused."""
+    body = {"vx": 0.5, "samples": 10, "vehicle": {"tire": tire}} if route == "/api/envelope" else {"tire": tire}
+    t0 = time.perf_counter()
+    r = client.post(route, json=body)
+    assert r.status_code == 422 and field in field_errors(r) and time.perf_counter() - t0 < 1.0
+
+
 def test_fit_needs_three_speeds(client):
     r = client.post("/api/approximation/fit", json={"samples": 200, "speeds": 2})
     assert r.status_code == 422 and "speeds" in field_errors(r)
