@@ -220,3 +220,18 @@ def test_replan_rate_must_divide_the_plant_rate(client, hz, ok):
         client.delete(r.json()["url"])
     else:
         assert r.status_code == 422 and "1000 Hz" in field_errors(r)["replan_hz"]
+
+
+# ------------------------------------------------------------------ the viewer's GUI values
+@pytest.mark.parametrize(
+    "value, expected",
+    [(1e9, 100_000.0), (-5.0, 2_000.0), (float("nan"), 2_000.0), ("junk", 2_000.0), (7_100.0, 8_000.0)],
+)
+def test_viewer_slider_values_from_a_client_are_clamped_to_the_slider(value, expected):
+    """A browser can send any value for a slider: the panel reads it within the slider's range and step."""
+    from types import SimpleNamespace
+
+    from nearlimits.web.envelope_view import clamped
+
+    samples = SimpleNamespace(min=2_000, max=100_000, step=2_000, value=value)
+    assert clamped(samples) == expected
