@@ -16,10 +16,11 @@ How it is computed (and why):
   to keep the summed values small (X reaches v_x0 T = 4 m at 40 m/s, the quadratic part only
   ~0.5 m), which matters in float32.
 - Samples are integrated in batches of a few fixed sizes (the last batch is padded), so a condition
-  compiles one XLA program; the jitted function is cached per (vehicle without its name, substeps,
-  dtype, batch, steps, dt) and later calls pay no compile time (nor a later process: the persistent
-  cache of ``core._jit_cache``). v_x0, v_y0 and mu are inputs, not constants: a new condition of a
-  vehicle reuses its program; renaming a vehicle does not compile anew.
+  compiles one XLA program; the jitted function is cached per (vehicle structure, substeps, dtype,
+  batch, steps, dt) and later calls pay no compile time (nor a later process: the persistent cache
+  of ``core._jit_cache``). v_x0, v_y0, mu and the vehicle's numeric parameters are inputs, not
+  constants (:func:`compile_key`, :func:`parameter_vector`): a new condition, a renamed vehicle or
+  one with another mass reuses the program (as fast as constants: BENCHMARKS.md, "Compile").
 - The number of RK4 sub-steps per 1 ms step is static: :func:`substeps_for_speed` at the slowest
   wheel speed the horizon can reach (v_x0 cos(delta_max) minus 1.5 g T of braking), so the stiff
   wheel-spin mode stays inside RK4's stability region for every sampled control, rounded up to a
@@ -52,7 +53,8 @@ import numpy as np
 
 from ._errors import ParameterError, check_number
 from ._parallel import batched_map
-from .model import MAX_SUBSTEPS, V_STOP_MPS, check_speeds, initial_state, step, substeps_for_speed
+from .model import MAX_SUBSTEPS, V_STOP_MPS, check_speeds, initial_state, step_fields, substeps_for_speed
+from .tire import TireParams
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
 MU_RANGE = (0.05, 1.5)
@@ -71,8 +73,6 @@ _UNROLL_SUBSTEPS = 2
 """Up to this many RK4 sub-steps are unrolled in the compiled step; more run in a fori_loop."""
 _DRAW_BLOCK = 4096
 """Controls drawn per PRNG fold (independent of BATCH_SIZE, so batching never changes samples)."""
-_KEY_NAME = "compiled"
-"""The name every vehicle carries in the compile cache's key (see :func:`compile_key`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,47 +169,84 @@ def substep_speeds(
     return found
 
 
-def compile_key(vehicle: VehicleParams) -> VehicleParams:
-    """The vehicle as the compiled programs see it: every physical parameter, but not the name
-    (a display label), so a renamed or re-uploaded copy of a vehicle reuses its programs."""
-    return vehicle if vehicle.name == _KEY_NAME else dataclasses.replace(vehicle, name=_KEY_NAME)
+STRUCTURAL_TIRE_FIELDS = ("pEx4", "pEy3", "pKy4", "rEx1", "rEx2", "rEy1", "rEy2")
+"""Tire coefficients the Magic Formula code branches on (a zero term dropped, pKy4 == 2's exact
+identity): they stay compile-time constants and enter the compile key."""
+_VEHICLE_FIELDS = tuple(
+    f.name for f in dataclasses.fields(VehicleParams) if f.name not in ("name", "mirror_right_tires", "tire")
+)
+_TIRE_FIELDS = tuple(f.name for f in dataclasses.fields(TireParams) if f.name not in STRUCTURAL_TIRE_FIELDS)
+
+
+def compile_key(vehicle: VehicleParams) -> tuple:
+    """What of a vehicle a compiled sampler depends on: only its structure (mirrored right tires,
+    the :data:`STRUCTURAL_TIRE_FIELDS`). Every other parameter is an input of the program (see
+    :func:`parameter_vector`) and the name is a label: a renamed, re-uploaded or 0.5 kg heavier
+    copy of a vehicle reuses its programs."""
+    return (bool(vehicle.mirror_right_tires),) + tuple(float(getattr(vehicle.tire, n)) for n in STRUCTURAL_TIRE_FIELDS)
+
+
+def parameter_vector(vehicle: VehicleParams) -> np.ndarray:
+    """The vehicle's numeric parameters (vehicle fields, then tire fields not in the key), float64."""
+    return np.array(
+        [getattr(vehicle, n) for n in _VEHICLE_FIELDS] + [getattr(vehicle.tire, n) for n in _TIRE_FIELDS],
+        dtype=np.float64,
+    )
+
+
+class _Traced:
+    """Attribute access to traced parameters: what core.model and core.tire read of a
+    VehicleParams / TireParams, with the numeric fields traced scalars of the program."""
+
+    def __init__(self, values: dict):
+        self.__dict__.update(values)
+
+
+def _traced_vehicle(key: tuple, vec) -> _Traced:
+    """A VehicleParams look-alike whose numeric fields are the entries of the traced ``vec``."""
+    n_v = len(_VEHICLE_FIELDS)
+    tire = dict(zip(_TIRE_FIELDS, (vec[n_v + i] for i in range(len(_TIRE_FIELDS))), strict=True))
+    tire.update(zip(STRUCTURAL_TIRE_FIELDS, key[1:], strict=True))
+    car = _Traced(dict(zip(_VEHICLE_FIELDS, (vec[i] for i in range(n_v)), strict=True)))
+    car.mirror_right_tires, car.tire = key[0], _Traced(tire)
+    # VehicleParams.static_wheel_loads_n, on traced values.
+    w = car.mass_kg * GRAVITY_MPS2 / (2.0 * (car.lf_m + car.lr_m))
+    car.static_wheel_loads_n = (w * car.lr_m, w * car.lr_m, w * car.lf_m, w * car.lf_m)
+    return car
 
 
 @functools.lru_cache(maxsize=64)
-def _row_sampler(vehicle: VehicleParams, substeps: int, dtype: str, n_steps: int, dt_s: float):
-    """Row-wise sampler for :func:`batched_map`: (controls (b, 3), state0 (b, 14), vx0 (b,), mu (b,))
-    -> (b, 3) accelerations. The condition travels as (broadcast) inputs rather than closed-over
-    constants, so one compiled program serves every (v_x0, v_y0, mu) of a vehicle. ``vehicle`` is
-    its :func:`compile_key` (no name); its parameters are compile-time constants (XLA folds the
-    Magic Formula's unit scaling factors and zero coefficients away)."""
+def _row_sampler(key: tuple, substeps: int, dtype: str, n_steps: int, dt_s: float):
+    """Row-wise sampler for :func:`batched_map`: (controls (b, 3), state0 (b, 14), vx0 (b,), mu (b,),
+    params (b, P)) -> (b, 3) accelerations. The condition and the vehicle's parameters travel as
+    (broadcast) inputs rather than closed-over constants, so one compiled program serves every
+    (v_x0, v_y0, mu) of every vehicle of one :func:`compile_key`. The batch is kept field-major
+    (14, b) through the scan, as :func:`~nearlimits.core.model.step` does for a batch."""
     jdtype = jnp.dtype(dtype)
     weights = quadratic_fit_weights(n_steps, dt_s)
     t = np.arange(n_steps + 1) * dt_s
 
-    def one(control, state0, vx0, mu):
+    def rows(inputs):
+        controls, state0, vx0, mu, params = inputs
+        car = _traced_vehicle(key, params[0])  # every row holds the same parameters
+        u, s0 = controls.T, state0.T
         # k = 0 contributes nothing: X_0 - v_x0 t_0 = Y_0 = psi_0 = 0.
         xs = (jnp.asarray(weights[1:], jdtype), jnp.asarray(t[1:], jdtype))
 
         def body(carry, x):
-            state, acc = carry
+            s, acc = carry
             w_k, t_k = x
             if substeps <= _UNROLL_SUBSTEPS:
-                state = step(vehicle, state, control, mu, dt_s, substeps)
+                s = step_fields(car, s, u, mu, dt_s, substeps)
             else:
                 # Slow conditions need many sub-steps: loop instead of unrolling them (compile time).
                 h = dt_s / substeps
-                state = jax.lax.fori_loop(0, substeps, lambda _, s: step(vehicle, s, control, mu, h, 1), state)
-            pos = jnp.stack([state[0] - vx0 * t_k, state[1], state[2]])
-            return (state, acc + w_k * pos), None
+                s = jax.lax.fori_loop(0, substeps, lambda _, q: step_fields(car, q, u, mu, h, 1), s)
+            pos = jnp.stack([s[0] - vx0 * t_k, s[1], s[2]])
+            return (s, acc + w_k * pos), None
 
-        (final, acc), _ = jax.lax.scan(body, (state0, jnp.zeros(3, jdtype)), xs)
-        return 2.0 * acc
-
-    batched = jax.vmap(one)
-
-    def rows(inputs):
-        controls, state0, vx0, mu = inputs
-        return batched(controls, state0, vx0, mu)
+        (_, acc), _ = jax.lax.scan(body, (s0, jnp.zeros((3, s0.shape[1]), jdtype)), xs)
+        return (2.0 * acc).T
 
     return rows
 
@@ -283,11 +320,13 @@ def sample_envelope(
     padded = np.zeros((n_padded, 3), dtype=dtype)
     padded[:n_samples] = controls
     state0 = np.asarray(initial_state(vehicle, float(vx_mps), float(vy_mps), jnp.dtype(dtype)))
+    params = parameter_vector(vehicle).astype(dtype)
     inputs = (
         padded,
         np.broadcast_to(state0, (n_padded, state0.shape[0])),
         np.full(n_padded, vx_mps, dtype=dtype),
         np.full(n_padded, mu, dtype=dtype),
+        np.broadcast_to(params, (n_padded, params.shape[0])),
     )
     accel = np.asarray(batched_map(fn, inputs, batch_size=batch, progress=progress), dtype=np.float64)
     accel = accel[:n_samples]
@@ -302,6 +341,7 @@ def sample_envelope(
 
 __all__ = [
     "EnvelopeSamples", "sample_envelope", "quadratic_fit_weights", "fit_accelerations", "draw_controls",
-    "check_condition", "sampling_substeps", "substep_bucket", "substep_speeds", "compile_key", "MU_RANGE", "N_SAMPLES_RANGE",
+    "check_condition", "sampling_substeps", "substep_bucket", "substep_speeds", "compile_key",
+    "parameter_vector", "STRUCTURAL_TIRE_FIELDS", "MU_RANGE", "N_SAMPLES_RANGE",
     "HORIZON_RANGE_S", "BATCH_SIZE",
 ]

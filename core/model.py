@@ -76,10 +76,10 @@ A condition that needs more (a very stiff tire, a very light wheel, at low speed
 
 
 def _wheel_geometry(vehicle: VehicleParams):
+    """Wheel positions (x (4,), y (4,)) from the CoM, m, as tuples: plain floats for a
+    VehicleParams, traced scalars for the sampler's traced vehicle (core.envelope)."""
     lf, lr, lw = vehicle.lf_m, vehicle.lr_m, vehicle.half_track_m
-    x = np.array([lf, lf, -lr, -lr])
-    y = np.array([lw, -lw, lw, -lw])
-    return x, y
+    return (lf, lf, -lr, -lr), (lw, -lw, lw, -lw)
 
 
 def _fields_first(a):
@@ -293,6 +293,14 @@ def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
     return jnp.where(s[IVX] < V_STOP_MPS, s, new)
 
 
+def step_fields(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int):
+    """The batched kernel of :func:`step`, field-major: s (14, *batch), u (3, *batch), mu (*batch),
+    a static sub-step count. For code that keeps its batch field-major between steps (the
+    envelope sampler); ``vehicle`` may be any object with VehicleParams' attributes (plain floats,
+    or traced scalars: the sampler passes the parameters as inputs)."""
+    return _step_t(vehicle, s, u, mu, dt, substeps)
+
+
 def step(vehicle: VehicleParams, state, control, mu, dt: float = 1e-3, substeps: int | None = None):
     """Advance a state by dt (s) under constant control, stably at any speed above V_STOP_MPS.
 
@@ -425,6 +433,7 @@ __all__ = [
     "derivatives",
     "rk4_step",
     "step",
+    "step_fields",
     "substeps_for_speed",
     "initial_state",
     "check_speeds",

@@ -144,12 +144,22 @@ def test_a_condition_needing_too_many_substeps_is_refused_fast():
     assert info.value.field == "vx" and time.perf_counter() - t0 < 1.0
 
 
-def test_the_name_is_not_part_of_the_compile_key():
+def test_the_name_and_the_parameters_are_not_part_of_the_compile_key():
+    import dataclasses
+
     from nearlimits.core.envelope import compile_key
 
     renamed = CAR.replace(name="my car")
-    assert compile_key(renamed) == compile_key(CAR) and hash(compile_key(renamed)) == hash(compile_key(CAR))
-    assert compile_key(CAR.replace(mass_kg=1820.5)) != compile_key(CAR)
+    heavier = CAR.replace(mass_kg=1820.5)
+    # The parameters are inputs of the compiled program: only the structure is in its key.
+    assert compile_key(renamed) == compile_key(CAR) == compile_key(heavier)
+    assert compile_key(CAR.replace(mirror_right_tires=False)) != compile_key(CAR)
+    assert compile_key(CAR.replace(tire=dataclasses.replace(CAR.tire, pEx4=0.1))) != compile_key(CAR)
     s = sample_envelope(renamed, 20.0, n_samples=64, seed=0)
     assert s.vehicle_name == "my car"
     np.testing.assert_array_equal(s.accel, sample_envelope(CAR, 20.0, n_samples=64, seed=0).accel)
+    # A parameter does reach the physics: 0.5 % more mass, 0.5 % less full-drive acceleration.
+    ref = sample_envelope(CAR, 20.0, n_samples=64, seed=0).accel
+    heavy = sample_envelope(CAR.replace(mass_kg=1829.1), 20.0, n_samples=64, seed=0).accel
+    i = np.argmax(ref[:, 0])
+    assert heavy[i, 0] == pytest.approx(ref[i, 0] * 1820.0 / 1829.1, rel=2e-3) and heavy[i, 0] < ref[i, 0]

@@ -1,7 +1,8 @@
 """No compile on the interactive path (issue 13.1): after the viewer's warm-up (one chunk at a speed
 of each sub-step count of the v_x slider's range), 20 slider moves through the services -- new
 speeds over the whole slider range, lateral speeds, friction values, sample counts from 1 to 25
-chunks in the viewer's steps, and a renamed copy of the vehicle -- compile nothing: JAX's compile
+chunks in the viewer's steps, a renamed copy of the vehicle and one 0.5 kg heavier (its
+parameters are inputs of the compiled program, not constants) -- compile nothing: JAX's compile
 log (``jax_log_compiles``) records no "Compiling" line.
 
 Real physics (the 9-DoF sampler) at a small chunk (128 samples instead of the viewer's 2,000: the
@@ -63,13 +64,17 @@ def test_twenty_slider_moves_compile_nothing_after_the_warm_up(compile_log):
 
     rng = np.random.default_rng(13)
     renamed = car.replace(name="my uploaded berline")
+    heavier = car.replace(name="berline + 0.5 kg", mass_kg=1820.5)  # compiled anew for 13.7 s before
+    slider = np.arange(lo, hi + 0.5 * step, step)
+    assert substep_speeds(heavier, slider).keys() == speeds.keys()
     moves = []
     for i in range(20):
         vx = float(rng.choice(np.arange(lo, hi + 0.5 * step, step)))
         vy = float(np.round(rng.uniform(-0.5, 0.5) * min(4.0, vx), 1))
         mu = float(rng.choice(np.arange(0.2, 1.2001, 0.05)).round(2))
         chunks = int(rng.choice([1, 2, 3, 5, 8, 25] if i % 7 else [25]))
-        query = EnvelopeQuery(renamed if i % 5 == 4 else car, vx, vy, mu, chunks * CHUNK)
+        vehicle = {4: renamed, 2: heavier}.get(i % 5, car)
+        query = EnvelopeQuery(vehicle, vx, vy, mu, chunks * CHUNK)
         result = envelopes.progressive(query, CHUNK)
         moves.append((vx, vy, mu, len(result.accel)))
         # Each answer is a physical cloud of the asked size: braking and cornering within mu g (+25 %).
