@@ -30,12 +30,15 @@ from nearlimits.core.track import Track, parse_tum_csv
 
 from .files import data_path, write_json, write_text
 from .formats import DEFAULT_TRACK, read_track_file
+from .vehicles import StoreFull
 
 TRACK_ID_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
 """Track ids: a shipped circuit's lower-case file stem ('spielberg') or an upload's 'u-<12 hex>'."""
 _ID = re.compile(TRACK_ID_PATTERN)
 PARSED_CACHE_ENTRIES = 16
 """Parsed tracks kept in memory (least recently used dropped first)."""
+MAX_UPLOADS = 500
+"""Uploaded tracks one store keeps (beyond it an upload is refused until some are deleted)."""
 
 
 class UnknownTrack(NearLimitsError):
@@ -65,14 +68,22 @@ def raw_extent(text: str) -> tuple[int, float]:
 
 class TrackStore:
     """Shipped circuits (nearlimits/data/tracks) and uploads under ``upload_dir`` (None: no uploads),
-    uploads bounded to ``max_points`` points and ``max_length_m`` (m) of closed centreline.
+    uploads bounded to ``max_points`` points and ``max_length_m`` (m) of closed centreline, and to
+    ``max_uploads`` files (StoreFull beyond it: a client cannot fill the disk).
 
     ``listeners`` are called with no argument after an upload or a deletion (the viewer refreshes
     its track list).
     """
 
-    def __init__(self, upload_dir: Path | None, max_points: int = 20_000, max_length_m: float = 30_000.0):
+    def __init__(
+        self,
+        upload_dir: Path | None,
+        max_points: int = 20_000,
+        max_length_m: float = 30_000.0,
+        max_uploads: int = MAX_UPLOADS,
+    ):
         self.upload_dir = Path(upload_dir) if upload_dir is not None else None
+        self.max_uploads = int(max_uploads)
         self.max_points = int(max_points)
         self.max_length_m = float(max_length_m)
         self._parsed: OrderedDict[str, Track] = OrderedDict()
@@ -214,6 +225,12 @@ class TrackStore:
         """Validate CSV text (bounds, then the core parser), then store it under a fresh id."""
         if self.upload_dir is None:
             raise NearLimitsError("track: this store takes no uploads")
+        stored = len(self._uploaded())
+        if stored >= self.max_uploads:
+            raise StoreFull(
+                f"file: {stored} uploaded tracks are stored (limit {self.max_uploads}); "
+                "delete some first (DELETE /api/tracks/{id})"
+            )
         self.check_extent(text)
         track = parse_tum_csv(text, name=name)
         if len(track.x_m) > self.max_points:

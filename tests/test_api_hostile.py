@@ -68,6 +68,15 @@ def test_uploaded_track_can_be_deleted_and_shipped_ones_cannot(client):
     assert client.get("/api/tracks/spielberg").status_code == 200
 
 
+def test_uploads_cannot_fill_the_disk(client):
+    client.app.state.runtime.tracks.max_uploads = 2
+    first = [upload(client, circle_csv(100.0 + k, 100)).status_code for k in range(2)]
+    r = upload(client, circle_csv(130.0, 100))
+    assert first == [201, 201] and r.status_code == 507 and "limit 2" in field_errors(r)["file"]
+    client.delete(f"/api/tracks/{client.get('/api/tracks').json()[-1]['id']}")
+    assert upload(client, circle_csv(130.0, 100)).status_code == 201  # room again after a delete
+
+
 def test_parsed_tracks_are_an_lru_keyed_by_content(tmp_path):
     from nearlimits.storage.tracks import PARSED_CACHE_ENTRIES, TrackStore
 

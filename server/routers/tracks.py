@@ -10,6 +10,8 @@ from fastapi import APIRouter, File, Form, Path, UploadFile
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
+from nearlimits.storage.vehicles import StoreFull
+
 from .. import schemas
 from ..deps import RuntimeDep
 from ..errors import ApiError
@@ -68,7 +70,11 @@ async def get_track(
     response_model=schemas.TrackDetail,
     status_code=201,
     summary="Upload a TUM racetrack-database CSV (x_m,y_m,w_tr_right_m,w_tr_left_m)",
-    responses={413: {"model": schemas.ErrorResponse}, 403: {"model": schemas.ErrorResponse}},
+    responses={
+        413: {"model": schemas.ErrorResponse},
+        403: {"model": schemas.ErrorResponse},
+        507: {"model": schemas.ErrorResponse},
+    },
 )
 async def upload_track(
     runtime: RuntimeDep,
@@ -85,7 +91,10 @@ async def upload_track(
         raise ApiError(422, "file", "must be UTF-8 text (a TUM CSV: x_m,y_m,w_tr_right_m,w_tr_left_m)") from None
     stem = (file.filename or "track").replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
     display = _PRINTABLE.sub("", (name or stem)).strip()[:64] or "uploaded track"
-    track_id, track = await run_in_threadpool(runtime.tracks.add, text, display)
+    try:
+        track_id, track = await run_in_threadpool(runtime.tracks.add, text, display)
+    except StoreFull as exc:  # as for vehicle uploads
+        raise ApiError(507, "file", str(exc)) from None
     return _json(await run_in_threadpool(_detail, track_id, display, "uploaded", track), 201)
 
 
