@@ -45,7 +45,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -133,7 +133,8 @@ def check_condition(vx_mps, vy_mps=0.0, mu=1.0, n_samples=1, horizon_s=0.1, dt_s
     check_speeds(vx_mps, vy_mps)
     check_number("mu", mu, *MU_RANGE, "")
     if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)):
-        raise ParameterError("n_samples", f"must be an integer in [{N_SAMPLES_RANGE[0]}, {N_SAMPLES_RANGE[1]}], got {n_samples!r}")
+        lo, hi = N_SAMPLES_RANGE
+        raise ParameterError("n_samples", f"must be an integer in [{lo}, {hi}], got {n_samples!r}")
     if not N_SAMPLES_RANGE[0] <= n_samples <= N_SAMPLES_RANGE[1]:
         raise ParameterError("n_samples", f"must be in [{N_SAMPLES_RANGE[0]}, {N_SAMPLES_RANGE[1]}], got {n_samples}")
     check_number("horizon_s", horizon_s, *HORIZON_RANGE_S, "s")
@@ -287,7 +288,7 @@ def sample_envelope(
     horizon_s: float = 0.1,
     dt_s: float = 1e-3,
     dtype: str = "float32",
-    progress: Optional[Callable[[float], None]] = None,
+    progress: Callable[[float], None] | None = None,
     first_sample: int = 0,
 ) -> EnvelopeSamples:
     """Algorithm 1: the accelerations reached by ``n_samples`` uniformly drawn constant controls.

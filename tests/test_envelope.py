@@ -7,9 +7,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from nearlimits.core import GRAVITY_MPS2, ParameterError, StateError, berline, rollout, initial_state
+from nearlimits.core import GRAVITY_MPS2, ParameterError, StateError, berline, initial_state, rollout
 from nearlimits.core.envelope import (
-    draw_controls, fit_accelerations, quadratic_fit_weights, sample_envelope, sampling_substeps,
+    draw_controls,
+    fit_accelerations,
+    quadratic_fit_weights,
+    sample_envelope,
+    sampling_substeps,
 )
 
 CAR = berline()

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from nearlimits.core import (
     GRAVITY_MPS2,
     STATE_NAMES,
-    StateError,
     V_STOP_MPS,
+    StateError,
     berline,
     derivatives,
     initial_state,

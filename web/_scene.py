@@ -123,3 +123,37 @@ def add_axes(
             pos = np.zeros(3)
             pos[k] = t * scale
             scene.add_label(f"{root}/axis{k}/tick{t:+g}", f"{t:+g}", position=tuple(pos))
+
+
+COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw acceleration")
+"""What the point colours show."""
+
+
+def point_colors(samples, mode: str) -> tuple[np.ndarray, str]:
+    """uint8 RGB per sample and a legend line (quantity, unit, range) for the chosen mode."""
+    accel = np.asarray(samples.accel, dtype=float)
+    controls = np.asarray(samples.controls, dtype=float)
+    if mode == "steering angle":
+        deg = np.degrees(controls[:, 2])
+        lo, hi = symmetric_range(deg)
+        return colormap(deg, lo, hi, "coolwarm"), f"steering angle δ, deg: blue {lo:.0f} … red {hi:+.0f}"
+    if mode == "front torque":
+        t = controls[:, 0]
+        lo, hi = symmetric_range(t)
+        return colormap(
+            t, lo, hi, "coolwarm"
+        ), f"front torque T_f per wheel, N m: blue {lo:.0f} (braking) … red {hi:+.0f}"
+    if mode == "rear torque":
+        t = controls[:, 1]
+        return colormap(
+            t, None, None, "viridis"
+        ), f"rear torque T_r per wheel, N m: purple {t.min():.0f} … yellow {t.max():.0f}"
+    if mode == "density":
+        d = local_density(accel)
+        return colormap(
+            np.log1p(d), None, None, "viridis"
+        ), f"local density (log points per cell): purple sparse … yellow {d.max():.0f} per cell"
+    if mode == "yaw acceleration":
+        lo, hi = symmetric_range(accel[:, 2])
+        return colormap(accel[:, 2], lo, hi, "coolwarm"), f"a_ψ, rad/s²: blue {lo:.1f} … red {hi:+.1f}"
+    raise ValueError(f"unknown colour mode {mode!r}; choose from {COLOR_MODES}")

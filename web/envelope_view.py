@@ -25,6 +25,7 @@ from nearlimits.core.approximation import paper_approximation
 from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, EnvelopeResult, Envelopes
 
 from . import _scene
+from ._scene import COLOR_MODES, point_colors
 from .envelope_geometry import approximation_mesh, projection_image
 
 SCENE_SCALE = 0.1
@@ -35,40 +36,6 @@ VX_SLIDER_MPS = (5.0, 40.0, 0.5)
 """v_x slider: min, max, step, m/s (the warm-up compiles every sub-step count this range reaches)."""
 PLOT_NICE = 10
 """Nice value of the 2D-projection thread: below the sampler's priority."""
-COLOR_MODES = ("steering angle", "front torque", "rear torque", "density", "yaw acceleration")
-"""What the point colours show."""
-
-
-def point_colors(samples, mode: str) -> tuple[np.ndarray, str]:
-    """uint8 RGB per sample and a legend line (quantity, unit, range) for the chosen mode."""
-    accel = np.asarray(samples.accel, dtype=float)
-    controls = np.asarray(samples.controls, dtype=float)
-    if mode == "steering angle":
-        deg = np.degrees(controls[:, 2])
-        lo, hi = _scene.symmetric_range(deg)
-        return _scene.colormap(deg, lo, hi, "coolwarm"), f"steering angle δ, deg: blue {lo:.0f} … red {hi:+.0f}"
-    if mode == "front torque":
-        t = controls[:, 0]
-        lo, hi = _scene.symmetric_range(t)
-        return _scene.colormap(
-            t, lo, hi, "coolwarm"
-        ), f"front torque T_f per wheel, N m: blue {lo:.0f} (braking) … red {hi:+.0f}"
-    if mode == "rear torque":
-        t = controls[:, 1]
-        return _scene.colormap(
-            t, None, None, "viridis"
-        ), f"rear torque T_r per wheel, N m: purple {t.min():.0f} … yellow {t.max():.0f}"
-    if mode == "density":
-        d = _scene.local_density(accel)
-        return _scene.colormap(
-            np.log1p(d), None, None, "viridis"
-        ), f"local density (log points per cell): purple sparse … yellow {d.max():.0f} per cell"
-    if mode == "yaw acceleration":
-        lo, hi = _scene.symmetric_range(accel[:, 2])
-        return _scene.colormap(accel[:, 2], lo, hi, "coolwarm"), f"a_ψ, rad/s²: blue {lo:.1f} … red {hi:+.1f}"
-    raise ValueError(f"unknown colour mode {mode!r}; choose from {COLOR_MODES}")
-
-
 # --------------------------------------------------------------------------------------------
 # Scene and per-tab panel
 
