@@ -159,9 +159,7 @@ def sampling_substeps(vehicle: VehicleParams, vx_mps: float, horizon_s: float, d
     return substep_bucket(substeps_for_speed(vehicle, max(V_STOP_MPS, v_slowest), dt_s))
 
 
-def substep_speeds(
-    vehicle: VehicleParams, speeds_mps, horizon_s: float = 0.1, dt_s: float = 1e-3
-) -> dict[int, float]:
+def substep_speeds(vehicle: VehicleParams, speeds_mps, horizon_s: float = 0.1, dt_s: float = 1e-3) -> dict[int, float]:
     """One speed (m/s) of ``speeds_mps`` for each sub-step count the sampler uses over them: what a
     warm-up samples so that no speed of that range compiles later."""
     found: dict[int, float] = {}
@@ -274,7 +272,7 @@ def draw_controls(vehicle: VehicleParams, n_samples: int, seed: int, first_sampl
         u = jax.random.uniform(jax.random.fold_in(key, i), (_DRAW_BLOCK, 3), dtype=jnp.float64)
         blocks.append(np.asarray(u))
     offset = first_sample - first_block * _DRAW_BLOCK
-    unit = np.concatenate(blocks)[offset: offset + n_samples]
+    unit = np.concatenate(blocks)[offset : offset + n_samples]
     return lower + unit * (upper - lower)
 
 
@@ -334,15 +332,34 @@ def sample_envelope(
     if not np.all(np.isfinite(accel)):
         raise RuntimeError("non-finite acceleration in the envelope sampler: please report this as a bug")
     return EnvelopeSamples(
-        accel=accel, controls=controls.astype(np.float64), vx_mps=float(vx_mps), vy_mps=float(vy_mps),
-        mu=float(mu), seed=int(seed), horizon_s=float(horizon_s), dt_s=float(dt_s),
-        vehicle_name=vehicle.name, dtype=dtype,
+        accel=accel,
+        controls=controls.astype(np.float64),
+        vx_mps=float(vx_mps),
+        vy_mps=float(vy_mps),
+        mu=float(mu),
+        seed=int(seed),
+        horizon_s=float(horizon_s),
+        dt_s=float(dt_s),
+        vehicle_name=vehicle.name,
+        dtype=dtype,
     )
 
 
 __all__ = [
-    "EnvelopeSamples", "sample_envelope", "quadratic_fit_weights", "fit_accelerations", "draw_controls",
-    "check_condition", "sampling_substeps", "substep_bucket", "substep_speeds", "compile_key",
-    "parameter_vector", "STRUCTURAL_TIRE_FIELDS", "MU_RANGE", "N_SAMPLES_RANGE",
-    "HORIZON_RANGE_S", "BATCH_SIZE",
+    "EnvelopeSamples",
+    "sample_envelope",
+    "quadratic_fit_weights",
+    "fit_accelerations",
+    "draw_controls",
+    "check_condition",
+    "sampling_substeps",
+    "substep_bucket",
+    "substep_speeds",
+    "compile_key",
+    "parameter_vector",
+    "STRUCTURAL_TIRE_FIELDS",
+    "MU_RANGE",
+    "N_SAMPLES_RANGE",
+    "HORIZON_RANGE_S",
+    "BATCH_SIZE",
 ]

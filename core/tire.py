@@ -37,6 +37,7 @@ _WIDE = 100.0
 (published sets stay within +-40; the bound only keeps the arithmetic finite and the work bounded)."""
 _SHIFT = 0.5
 """|bound| of the horizontal shifts (slip ratio, or rad of slip angle) and vertical shifts (per unit load)."""
+# fmt: off
 COEFFICIENT_RANGES: dict[str, tuple[float, float]] = {
     # Peaks: friction coefficients of a road tire (1.2 dry); shape factors C: (0, 2) is checked below.
     "pDx1": (0.0, 3.0), "pDx2": (-3.0, 3.0), "pDy1": (-3.0, 3.0), "pDy2": (-3.0, 3.0),
@@ -70,6 +71,7 @@ COEFFICIENT_RANGES: dict[str, tuple[float, float]] = {
     "fz_nominal_n": (100.0, 1e5),
     "unloaded_radius_m": (0.1, 2.0),
 }
+# fmt: on
 """Physical range of every Magic Formula field (others: +-_WIDE); each value is checked against its
 range, naming the field, before the consistency checks of :meth:`TireParams._check_physical`."""
 
@@ -388,7 +390,5 @@ def peak_lateral_force_n(fz_n: float, mu: float, tire: TireParams) -> float:
     return abs(tire.pDy1 + tire.pDy2 * dfz) * tire.lMuy * mu * fz_n
 
 
-__all__ = [
-    "TireParams", "COEFFICIENT_RANGES", "magic_formula_forces", "peak_longitudinal_force_n", "peak_lateral_force_n",
-    "Array",
-]
+__all__ = ["TireParams", "COEFFICIENT_RANGES", "magic_formula_forces", "peak_longitudinal_force_n"]
+__all__ += ["peak_lateral_force_n", "Array"]
