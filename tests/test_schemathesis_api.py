@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, settings
 from schemathesis.checks import not_a_server_error
 
 from nearlimits.core.approximation import paper_approximation
+from nearlimits.services import DriveInputs
 from nearlimits.services.jobs import Cancelled
 
 IDLE_EXPIRY_S = 1.0
@@ -78,11 +79,28 @@ APP = make_app(
 )
 APP.state.runtime.racelines.line_function = _endless_line  # race lines and checks: stand-ins too
 APP.state.runtime.racelines.check_function = _endless_check
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
+
+
+async def one_lifespan(scope, receive, send):
+    """APP as one long-running server: schemathesis ends an ASGI app's lifespan after each
+    operation's test (which would cancel every job), so lifespan events are answered here and
+    the runtime runs from the module's start to its end, as under `nearlimits serve`."""
+    if scope["type"] != "lifespan":
+        await APP(scope, receive, send)
+        return
+    while True:
+        message = await receive()
+        await send({"type": f"{message['type']}.complete"})
+        if message["type"] == "lifespan.shutdown":
+            return
+
+
+schema = schemathesis.openapi.from_asgi("/openapi.json", one_lifespan)
 
 
 @pytest.fixture(autouse=True, scope="module")
-def stop_jobs():
+def one_runtime():
+    APP.state.runtime.start()
     yield
     APP.state.runtime.close()
 
@@ -94,10 +112,14 @@ def test_no_server_errors(case):
 
 
 def test_the_server_is_idle_within_seconds_of_the_run():
-    """Runs after the property run above (file order): whatever it queued and left is cancelled
-    by the idle expiry, and nothing request-scoped is left running."""
+    """Runs after the property run above (file order): whatever it queued and left, and one more
+    drive that runs until stopped and is never polled, is cancelled by the idle expiry, and
+    nothing request-scoped is left running."""
     runtime = APP.state.runtime
-    submitted = len(runtime.jobs.list())
+    assert len(runtime.jobs.list()) > 0  # the run did queue jobs
+    left_running = runtime.submit_drive(
+        DriveInputs(track=runtime.tracks.load("spielberg")), "192.0.2.99", expires_idle=True
+    )
     t0 = time.monotonic()
     while time.monotonic() - t0 < 5.0:
         if runtime.jobs.counts() == (0, 0) and runtime.requests.active == 0:
@@ -105,6 +127,4 @@ def test_the_server_is_idle_within_seconds_of_the_run():
         time.sleep(0.05)
     left = [(j.kind, j.client, j.expires_idle) for j in runtime.jobs.list() if j.status in ("queued", "running")]
     assert runtime.jobs.counts() == (0, 0) and runtime.requests.active == 0, left
-    assert submitted > 0  # the run did queue jobs for this to mean anything
-    expired = [j for j in runtime.jobs.list() if j.error and "not polled" in j.error]
-    assert expired or submitted == 0
+    assert left_running.status == "cancelled" and "not polled" in left_running.error

@@ -161,7 +161,7 @@ def test_finished_jobs_are_kept_within_a_byte_budget(tmp_path):
         jm.submit("x", lambda ctx: 1)
         kept = [j for j in jobs if jm.get(j.id, touch=False) is not None]
         assert 1 <= len(kept) <= 2 and kept == jobs[-len(kept) :]  # the newest, within 3 kB
-        assert sorted(p.stem for p in tmp_path.glob("*.json")) >= sorted(j.id for j in kept)
+        assert {p.stem for p in tmp_path.glob("*.json")} >= {j.id for j in kept}
         assert not (tmp_path / f"{jobs[0].id}.json").exists()  # a forgotten job's file goes too
     finally:
         jm.shutdown()
