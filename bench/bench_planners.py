@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from nearlimits.core.planners import Obstacle, PlannerState, make_planner
-from nearlimits.server.io import load_track
+from nearlimits.storage import load_track
 
 
 def advance(plan, dt):

@@ -11,7 +11,7 @@ import pytest
 
 from nearlimits.core import ParameterError
 from nearlimits.core.planners import PlannerState, codegen, make_planner
-from nearlimits.server.io import load_track
+from nearlimits.storage import load_track
 
 UNTIMED = {"max_solve_time_s": 30.0}
 

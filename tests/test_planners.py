@@ -20,7 +20,7 @@ from nearlimits.core.planners import (
     make_planner,
 )
 from nearlimits.core.track import parse_tum_csv
-from nearlimits.server.io import load_track
+from nearlimits.storage import load_track
 
 APPROX = paper_approximation()
 UNTIMED = {"max_solve_time_s": 30.0}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from nearlimits.core import ParameterError, TireParams, magic_formula_forces, peak_longitudinal_force_n
-from nearlimits.server.io import data_path
+from nearlimits.storage import data_path
 
 TIRE = TireParams()
 KAPPA = jnp.linspace(-1.0, 1.0, 4001)

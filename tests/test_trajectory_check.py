@@ -22,7 +22,7 @@ from nearlimits.core.tracking import braking_capability
 from nearlimits.core.trajectory_check import Trajectory, fast_check, resistance_mps2, usage_matrix
 from nearlimits.core.trajectory_verdict import check_trajectory
 from nearlimits.server.commands import check as check_command
-from nearlimits.server.io import load_track
+from nearlimits.storage import load_track
 from nearlimits.storage.timeseries import parse_trajectory_text
 
 VEH = berline()

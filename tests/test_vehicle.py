@@ -6,7 +6,7 @@ import math
 import pytest
 
 from nearlimits.core import ParameterError, VehicleParams, berline, preset
-from nearlimits.server.io import load_vehicle, save_vehicle
+from nearlimits.storage import load_vehicle, save_vehicle
 
 
 def test_berline_holds_the_papers_numbers():
