@@ -24,7 +24,6 @@ import datetime
 import json
 import os
 import platform
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -101,19 +100,30 @@ def _machine() -> str:
 
 def _measure(config: str, dtype: str, n: int, repeats: int) -> dict:
     env = dict(os.environ)
-    proc = subprocess.run([sys.executable, "-c", _CHILD, config, dtype, str(n), str(repeats)],
-                          capture_output=True, text=True, env=env, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, config, dtype, str(n), str(repeats)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"{config} {dtype} n={n} failed:\n{proc.stderr[-3000:]}")
     result = json.loads(proc.stdout.strip().splitlines()[-1])
-    print(f"  {config:9s} {dtype:7s} n={n:>7d}: {n / result['wall_s']:9.0f} rollouts/s "
-          f"(cpu {result['cpu_s']:.2f} s, compile {result['compile_s']:.1f} s, rss {result['rss_mb']:.0f} MB)", flush=True)
+    print(
+        f"  {config:9s} {dtype:7s} n={n:>7d}: {n / result['wall_s']:9.0f} rollouts/s "
+        f"(cpu {result['cpu_s']:.2f} s, compile {result['compile_s']:.1f} s, rss {result['rss_mb']:.0f} MB)",
+        flush=True,
+    )
     return result
 
 
 def _table(results: list[dict], baseline: dict) -> str:
-    lines = ["| config | dtype | rollouts | devices | rollouts/s (wall) | vs plain (wall) | CPU s per 10^4 | vs plain (CPU) | compile s | peak RSS MB |",
-             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = [
+        "| config | dtype | rollouts | devices | rollouts/s (wall) | vs plain (wall) | CPU s per 10^4 "
+        "| vs plain (CPU) | compile s | peak RSS MB |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for r in results:
         base = baseline.get(r["dtype"])
         rate = r["n"] / r["wall_s"]
@@ -123,8 +133,10 @@ def _table(results: list[dict], baseline: dict) -> str:
             cpu_ratio = f"{(base['cpu_s'] / base['n'] * 1e4) / cpu:.1f}x"
         else:
             wall_ratio = cpu_ratio = "n/a"
-        lines.append(f"| {r['config']} | {r['dtype']} | {r['n']:,} | {r['devices']} | {rate:,.0f} | {wall_ratio} | "
-                     f"{cpu:.2f} | {cpu_ratio} | {r['compile_s']:.1f} | {r['rss_mb']:.0f} |")
+        lines.append(
+            f"| {r['config']} | {r['dtype']} | {r['n']:,} | {r['devices']} | {rate:,.0f} | {wall_ratio} | "
+            f"{cpu:.2f} | {cpu_ratio} | {r['compile_s']:.1f} | {r['rss_mb']:.0f} |"
+        )
     return "\n".join(lines)
 
 
@@ -157,16 +169,19 @@ def main() -> None:
         for n in args.sizes:
             results.append(_measure("fast", dtype, n, args.repeats))
     command = "python " + " ".join([os.path.relpath(sys.argv[0], ROOT)] + sys.argv[1:])
-    entry = "\n".join([
-        f"### {datetime.date.today().isoformat()}: batched 0.1 s rollouts at 20 m/s (100 x 1 ms RK4, 1 sub-step)",
-        "",
-        f"Machine: {machine}. Command: `{command}`. Ratios are against the `plain` run of the same dtype "
-        "in this run (plain: exact jnp math, vmap of a single-state scan, one device; fast: polynomial "
-        "math, field-major batched kernel, batch sharded over all host devices in chunks of at most 8192 rollouts per "
-        "device). CPU time sums all threads; on a shared machine, CPU time per rollout is the steadier figure.",
-        "",
-        _table(results, baseline),
-    ])
+    entry = "\n".join(
+        [
+            f"### {datetime.date.today().isoformat()}: batched 0.1 s rollouts at 20 m/s (100 x 1 ms RK4, 1 sub-step)",
+            "",
+            f"Machine: {machine}. Command: `{command}`. Ratios are against the `plain` run of the same dtype "
+            "in this run (plain: exact jnp math, vmap of a single-state scan, one device; fast: polynomial "
+            "math, field-major batched kernel, batch sharded over all host devices in chunks of at most 8192 "
+            "rollouts per device). CPU time sums all threads; on a shared machine, CPU time per rollout is the "
+            "steadier figure.",
+            "",
+            _table(results, baseline),
+        ]
+    )
     print("\n" + entry)
     if not args.no_write:
         _write_entry(entry)

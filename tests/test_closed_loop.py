@@ -11,6 +11,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from nearlimits.core import berline, initial_state
 from nearlimits.core.closed_loop import configure, drive
 from nearlimits.core.drive_loop import init, step
@@ -43,10 +44,12 @@ def _circle_run(radius_m: float, speed_mps: float, seconds: float):
     for _ in range(int(round(seconds / 0.1))):
         phi0 = math.atan2(state[0], radius_m - state[1])
         phi = phi0 + speed_mps * t / radius_m
-        ref = reference_from_samples(radius_m * np.sin(phi), radius_m * (1 - np.cos(phi)), np.full(301, speed_mps),
-                                     np.zeros(301), 0.01).stacked()
-        s, integ, _, _, logs = run_period(VEH, gains, k_us, jnp.asarray(state), integ, ref, 1.0, 100, 1e-3, 0.01,
-                                          round(braking_capability(VEH), 3))
+        ref = reference_from_samples(
+            radius_m * np.sin(phi), radius_m * (1 - np.cos(phi)), np.full(301, speed_mps), np.zeros(301), 0.01
+        ).stacked()
+        s, integ, _, _, logs = run_period(
+            VEH, gains, k_us, jnp.asarray(state), integ, ref, 1.0, 100, 1e-3, 0.01, round(braking_capability(VEH), 3)
+        )
         state = np.asarray(s)
         logs = np.asarray(logs)
         errs.append(logs[:, 0])
@@ -90,10 +93,12 @@ def test_braking_capability_is_the_front_brake_limit():
 
 # ---- scripted planners on a circular track --------------------------------------------------
 
+
 def _ring(radius=80.0, width=6.0) -> Track:
     phi = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
-    return Track.from_arrays(radius * np.cos(phi), radius * np.sin(phi), np.full(400, width), np.full(400, width),
-                             name="ring")
+    return Track.from_arrays(
+        radius * np.cos(phi), radius * np.sin(phi), np.full(400, width), np.full(400, width), name="ring"
+    )
 
 
 class CentrelinePlanner:
@@ -120,9 +125,20 @@ class CentrelinePlanner:
         s = state.s_m + self.speed * t
         n = state.n_m + (self.offset - state.n_m) * np.minimum(t / 1.0, 1.0)
         z = np.zeros(16)
-        return Plan(t_s=t, s_m=s, n_m=n, xi_rad=z, vx_mps=np.full(16, self.speed), vy_mps=z,
-                    yaw_rate_radps=z, ax_mps2=z[:15], ay_mps2=z[:15], apsi_radps2=z[:15],
-                    solve_time_s=0.0, success=ok)
+        return Plan(
+            t_s=t,
+            s_m=s,
+            n_m=n,
+            xi_rad=z,
+            vx_mps=np.full(16, self.speed),
+            vy_mps=z,
+            yaw_rate_radps=z,
+            ax_mps2=z[:15],
+            ay_mps2=z[:15],
+            apsi_radps2=z[:15],
+            solve_time_s=0.0,
+            success=ok,
+        )
 
 
 @pytest.fixture(scope="module")
@@ -216,9 +232,22 @@ def test_two_laps_each_take_one_lap_length_at_the_planned_speed(ring):
 
 
 def _ring_config(ring, planner, **overrides):
-    args = dict(vehicle=None, laps=1, obstacles=(), approximation=None, replan_hz=10.0, max_time_s=None,
-                distance_m=None, start_s_m=0.0, start_speed_mps=15.0, mu=1.0, gains=None, planner_options=None,
-                wait_for_planner=False, replay_hz=20.0)
+    args = dict(
+        vehicle=None,
+        laps=1,
+        obstacles=(),
+        approximation=None,
+        replan_hz=10.0,
+        max_time_s=None,
+        distance_m=None,
+        start_s_m=0.0,
+        start_speed_mps=15.0,
+        mu=1.0,
+        gains=None,
+        planner_options=None,
+        wait_for_planner=False,
+        replay_hz=20.0,
+    )
     return configure(ring, planner, **(args | overrides))
 
 
@@ -254,14 +283,19 @@ def test_a_disc_touching_the_footprint_is_a_contact():
 def test_bad_arguments_are_named(ring):
     from nearlimits.core import ParameterError
 
-    for kwargs, field in [({"laps": 0}, "laps"), ({"replan_hz": 3.0}, "replan_hz"), ({"planner": "foo"}, "planner"),
-                          ({"obstacles": (Obstacle(1.0, 0.0, -1.0),)}, "obstacles[0]")]:
+    for kwargs, field in [
+        ({"laps": 0}, "laps"),
+        ({"replan_hz": 3.0}, "replan_hz"),
+        ({"planner": "foo"}, "planner"),
+        ({"obstacles": (Obstacle(1.0, 0.0, -1.0),)}, "obstacles[0]"),
+    ]:
         with pytest.raises(ParameterError) as info:
             drive(ring, **({"planner": CentrelinePlanner(ring)} | kwargs))
         assert info.value.field == field
 
 
 # ---- the 2DI MPC on the default circuit ----------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def spielberg():
@@ -307,8 +341,11 @@ def test_a_built_planner_plans_on_the_plant_road(ring):
     approximation scaled to mu) unless planner_options names another."""
     import inspect
 
-    defaults = {k: p.default for k, p in inspect.signature(drive).parameters.items()
-                if p.default is not inspect.Parameter.empty and k not in ("planner", "progress", "cancel")}
+    defaults = {
+        k: p.default
+        for k, p in inspect.signature(drive).parameters.items()
+        if p.default is not inspect.Parameter.empty and k not in ("planner", "progress", "cancel")
+    }
     wet = configure(ring, "2di", **(defaults | {"vehicle": berline(), "mu": 0.6}))
     assert wet.planner.mu == 0.6
     assert wet.planner.approximation.beta_mps2 == pytest.approx(0.6 * 9.0)

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+
 from nearlimits.core import GRAVITY_MPS2, ParameterError, VehicleParams, magic_formula_forces, preset
 from nearlimits.core.vehicle import bmw_320i, commonroad_tire
 from nearlimits.storage.commonroad import (

@@ -43,8 +43,12 @@ def approx():
 
 def _points(n, seed=0):
     rng = np.random.default_rng(seed)
-    return (rng.uniform(5.0, 40.0, n), rng.uniform(-12.0, 6.0, n), rng.uniform(-12.0, 12.0, n),
-            rng.uniform(-15.0, 15.0, n))
+    return (
+        rng.uniform(5.0, 40.0, n),
+        rng.uniform(-12.0, 6.0, n),
+        rng.uniform(-12.0, 12.0, n),
+        rng.uniform(-15.0, 15.0, n),
+    )
 
 
 def test_rows_are_the_approximation_feasible_exactly_when_contains_says_so(approx):
@@ -81,11 +85,28 @@ def test_generated_c_compiled_agrees_with_python_to_1e9_on_10k_points(approx, tm
     c_file, h_file = write_c(approx, tmp_path / "berline_h.c")
     assert h_file.name == "berline_h.h" and "BERLINE_H_N_ROWS 9" in h_file.read_text()
     driver = tmp_path / "driver.c"  # includes the header: a declaration that does not match fails to compile
-    driver.write_text('#include "berline_h.h"\nint rows(void) { return BERLINE_H_N_ROWS; }\n'
-                      "int call(double *h) { return berline_h_eval(20.0, 0.0, 0.0, 0.0, h); }\n")
+    driver.write_text(
+        '#include "berline_h.h"\nint rows(void) { return BERLINE_H_N_ROWS; }\n'
+        "int call(double *h) { return berline_h_eval(20.0, 0.0, 0.0, 0.0, h); }\n"
+    )
     lib = tmp_path / "libberline_h.so"
-    subprocess.run(["cc", "-O2", "-shared", "-fPIC", "-Wall", "-Werror=implicit-function-declaration", "-o", str(lib),
-                    str(c_file), str(driver), "-lm"], check=True, capture_output=True)
+    subprocess.run(
+        [
+            "cc",
+            "-O2",
+            "-shared",
+            "-fPIC",
+            "-Wall",
+            "-Werror=implicit-function-declaration",
+            "-o",
+            str(lib),
+            str(c_file),
+            str(driver),
+            "-lm",
+        ],
+        check=True,
+        capture_output=True,
+    )
     so = ctypes.CDLL(str(lib))
     so.berline_h_eval.argtypes = [ctypes.c_double] * 4 + [ctypes.POINTER(ctypes.c_double)]
     so.berline_h_eval.restype = ctypes.c_int
@@ -144,10 +165,12 @@ def test_constraint_json_is_valid_against_the_shipped_schema_and_reads_back(appr
     assert back == approx
     v, ax, ay, ap = _points(200, seed=3)
     assert np.array_equal(constraint_values(back, v, ax, ay, ap), constraint_values(approx, v, ax, ay, ap))
-    for broken, words in [({**data, "ellipse": {"alpha_mps2": -1.0, "beta_mps2": 9.0}}, "alpha_mps2"),
-                          ({**data, "polytope": {**data["polytope"], "b": [-1.0] * 6}}, "b[0]"),
-                          ({k: v for k, v in data.items() if k != "ax_bounds"}, "missing ax_bounds"),
-                          ({**data, "version": 2}, "version")]:
+    for broken, words in [
+        ({**data, "ellipse": {"alpha_mps2": -1.0, "beta_mps2": 9.0}}, "alpha_mps2"),
+        ({**data, "polytope": {**data["polytope"], "b": [-1.0] * 6}}, "b[0]"),
+        ({k: v for k, v in data.items() if k != "ax_bounds"}, "missing ax_bounds"),
+        ({**data, "version": 2}, "version"),
+    ]:
         with pytest.raises(ValueError, match=words.replace("[", r"\[").replace("]", r"\]")):
             _validate(broken, schema)
 
@@ -170,7 +193,7 @@ def test_example_ocp_brakes_into_the_corner_at_the_approximations_limit(tmp_path
     approx = load_approximation(data_path("berline-approximation.json"))
     assert r["h_max"] <= 1e-6
     # Steady in the corner (a_x = a_psi = 0): the binding row is the largest a_Y any row allows.
-    ay_limit = min([approx.beta_mps2] + [bi / a[1] for a, bi in zip(approx.A, approx.b) if a[1] > 0])
+    ay_limit = min([approx.beta_mps2] + [bi / a[1] for a, bi in zip(approx.A, approx.b, strict=True) if a[1] > 0])
     assert r["v_mps"][-1] == pytest.approx(np.sqrt(ay_limit * r["radius_m"]), rel=1e-4)
     # It started faster than that, so it braked on the straight, within a_X^min.
     on_straight = r["s_m"][:-1] < r["straight_m"]
@@ -197,8 +220,10 @@ def _cli(args):
     return 0
 
 
-@pytest.mark.parametrize("fmt, name", [("casadi", "h.casadi"), ("c", "h.c"), ("json", "h.json"), ("ggv", "ggv.csv"),
-                                       ("ax-max", "ax_max_machines.csv")])
+@pytest.mark.parametrize(
+    "fmt, name",
+    [("casadi", "h.casadi"), ("c", "h.c"), ("json", "h.json"), ("ggv", "ggv.csv"), ("ax-max", "ax_max_machines.csv")],
+)
 def test_cli_export_writes_each_format(tmp_path, capsys, fmt, name):
     src = str(data_path("berline-approximation.json"))
     assert _cli(["export", "--approximation", src, "--format", fmt, "--out", str(tmp_path / name)]) == 0
@@ -207,11 +232,14 @@ def test_cli_export_writes_each_format(tmp_path, capsys, fmt, name):
         assert (tmp_path / "h.h").exists()
 
 
-@pytest.mark.parametrize("args, words", [
-    (["--approximation", "paper", "--format", "acados"], "format"),
-    (["--approximation", "/nonexistent/a.json", "--format", "json"], "does not exist"),
-    (["--approximation", "paper", "--format", "c"], "a .c file"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--approximation", "paper", "--format", "acados"], "format"),
+        (["--approximation", "/nonexistent/a.json", "--format", "json"], "does not exist"),
+        (["--approximation", "paper", "--format", "c"], "a .c file"),
+    ],
+)
 def test_cli_export_errors_are_one_line(tmp_path, capsys, args, words):
     assert _cli(["export", *args, "--out", str(tmp_path / "out.txt")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -10,7 +10,13 @@ from nearlimits.core import berline
 from nearlimits.core.approximation import ConvexApproximation, paper_approximation
 from nearlimits.core.envelope import EnvelopeSamples
 from nearlimits.core.fitting import (
-    PAPER_ROWS, ROW_COVERAGE, approximation_quality, cloud_quality, fit_ax_bounds, fit_ellipse, fit_from_samples, ggv_csv,
+    ROW_COVERAGE,
+    approximation_quality,
+    cloud_quality,
+    fit_ax_bounds,
+    fit_ellipse,
+    fit_from_samples,
+    ggv_csv,
 )
 from nearlimits.core.sweeps import sweep, union, vx_conditions, vy_conditions
 
@@ -44,8 +50,10 @@ def test_each_row_keeps_the_claimed_fraction(fit, sweeps):
         assert np.all(kept >= ROW_COVERAGE)
     # The quality the fit reports is what approximation_quality measures on the same samples.
     again = approximation_quality(fit.approximation, sweeps[0] + sweeps[1], n_mc=5000)
-    for q, r in zip(fit.quality, again):
-        assert q["coverage"] == pytest.approx(r["coverage"]) and q["false_feasible"] == pytest.approx(r["false_feasible"])
+    for q, r in zip(fit.quality, again, strict=True):
+        assert q["coverage"] == pytest.approx(r["coverage"]) and q["false_feasible"] == pytest.approx(
+            r["false_feasible"]
+        )
 
 
 def test_claimed_coverage_holds_on_fresh_samples(fit):
@@ -90,8 +98,14 @@ def test_false_feasibility_of_a_known_box():
     rng = np.random.default_rng(0)
     corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
     cloud = np.vstack([corners, rng.uniform(-1, 1, (500, 3))])
-    box = ConvexApproximation(100.0, 100.0, A=((0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)), b=(2, 2, 2, 2),
-                              ax_min_coeffs=(-2.0,), ax_max_coeffs=(2.0,))
+    box = ConvexApproximation(
+        100.0,
+        100.0,
+        A=((0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)),
+        b=(2, 2, 2, 2),
+        ax_min_coeffs=(-2.0,),
+        ax_max_coeffs=(2.0,),
+    )
     q = cloud_quality(box, cloud, 20.0, n_mc=20000, seed=1)
     assert q["coverage"] == 1.0
     assert q["false_feasible"] == pytest.approx(1 - 8 / 64, abs=0.01)
@@ -112,16 +126,20 @@ def test_ggv_export_in_tum_format(fit):
     ap = fit.approximation
     for v, ax, ay in rows:
         vc = min(max(v, ap.v_range_mps[0]), ap.v_range_mps[1])
-        assert ax == pytest.approx(min(ap.alpha_mps2, -ap.ax_min(vc)), abs=1e-4) and ay == pytest.approx(ap.beta_mps2, abs=1e-4)
+        assert ax == pytest.approx(min(ap.alpha_mps2, -ap.ax_min(vc)), abs=1e-4) and ay == pytest.approx(
+            ap.beta_mps2, abs=1e-4
+        )
 
 
 def test_dask_and_process_backends_give_the_same_samples(sweeps):
     distributed = pytest.importorskip("distributed")
     conditions = [(20.0, 0.0, 1.0), (20.0, 4.0, 1.0)]
     local = sweep(CAR, conditions, 64, seed=0, workers=1)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
         remote = sweep(CAR, conditions, 64, seed=0, dask_address=cluster.scheduler_address)
-    for a, b in zip(local, remote):
+    for a, b in zip(local, remote, strict=True):
         np.testing.assert_array_equal(a.accel, b.accel)
         assert (a.vx_mps, a.vy_mps) == (b.vx_mps, b.vy_mps)
 
@@ -132,7 +150,7 @@ def test_local_process_backend_gives_the_same_samples():
     conditions = [(20.0, 0.0, 1.0), (20.0, 4.0, 1.0)]
     local = sweep(CAR, conditions, 64, seed=0, workers=1)
     spawned = sweep(CAR, conditions, 64, seed=0, workers=2)
-    for a, c in zip(local, spawned):
+    for a, c in zip(local, spawned, strict=True):
         # Another process compiles its own program: float32 reassociation only (~1e-5 m/s^2).
         np.testing.assert_allclose(a.accel, c.accel, atol=1e-4)
         assert (a.vx_mps, a.vy_mps) == (c.vx_mps, c.vy_mps)

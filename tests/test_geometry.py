@@ -50,7 +50,9 @@ def test_concave_boundary_shows_a_notch_the_convex_one_hides():
     rng = np.random.default_rng(2)
     r, a = np.sqrt(rng.random(20000)), rng.uniform(-np.pi, np.pi, 20000)
     disc = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
-    assert polygon_area(boundary_2d(disc, "concave")) == pytest.approx(polygon_area(boundary_2d(disc, "convex")), rel=0.03)
+    assert polygon_area(boundary_2d(disc, "concave")) == pytest.approx(
+        polygon_area(boundary_2d(disc, "convex")), rel=0.03
+    )
 
 
 def test_projection_boundaries_have_the_three_planes():

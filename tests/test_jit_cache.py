@@ -34,8 +34,10 @@ def test_second_process_reads_the_cache(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     env["NEARLIMITS_JAX_CACHE"] = str(tmp_path)
     # Every compile is written in this test (the rule's threshold is about time, not correctness).
-    program = _PROGRAM.replace("print(core.JAX_CACHE_DIR)",
-                               "print(core.JAX_CACHE_DIR); jax.config.update('jax_persistent_cache_min_compile_time_secs', 0)")
+    program = _PROGRAM.replace(
+        "print(core.JAX_CACHE_DIR)",
+        "print(core.JAX_CACHE_DIR); jax.config.update('jax_persistent_cache_min_compile_time_secs', 0)",
+    )
     first = subprocess.run([sys.executable, "-c", program], env=env, capture_output=True, text=True, check=True)
     assert first.stdout.splitlines()[0] == str(tmp_path)
     entries = sorted(p.name for p in tmp_path.iterdir())

@@ -156,7 +156,11 @@ def test_symmetric_car_has_no_lateral_drift_and_book_tires_do():
 
 @pytest.mark.parametrize("vx", [5.0, 10.0, 20.0, 40.0])
 def test_rk4_1ms_agrees_with_0p1ms(vx):
-    controls = [(-1500.0, -1500.0, math.radians(20.0)), (1250.0, 0.0, math.radians(-15.0)), (0.0, -800.0, math.radians(30.0))]
+    controls = [
+        (-1500.0, -1500.0, math.radians(20.0)),
+        (1250.0, 0.0, math.radians(-15.0)),
+        (0.0, -800.0, math.radians(30.0)),
+    ]
     for u in controls:
         coarse = run(vx, u, seconds=0.1, dt=1e-3)[-1]
         fine = run(vx, u, seconds=0.1, dt=1e-4)[-1]
@@ -180,7 +184,9 @@ def test_low_speed_is_finite_and_sane(vx, u):
 def test_float32_stays_float32_and_matches_float64():
     u = (-800.0, -500.0, math.radians(10.0))
     with jax.numpy_dtype_promotion("strict"):
-        t32 = rollout(CAR, initial_state(CAR, 20.0, dtype=jnp.float32), jnp.asarray(u, jnp.float32), jnp.float32(1.0), 100)
+        t32 = rollout(
+            CAR, initial_state(CAR, 20.0, dtype=jnp.float32), jnp.asarray(u, jnp.float32), jnp.float32(1.0), 100
+        )
     assert t32.dtype == jnp.float32
     t64 = run(20.0, u, seconds=0.1)
     np.testing.assert_allclose(np.asarray(t32)[-1, [IVX, IVY]], t64[-1, [IVX, IVY]], atol=2e-4)

@@ -26,8 +26,12 @@ def _controls(n):
 
 CONTROLS = _controls(96)
 # Extremes of the box too: full braking with full steer, full drive, zero control.
-CONTROLS[:4] = [VEHICLE.control_lower, VEHICLE.control_upper, [0.0, 0.0, 0.0],
-                [VEHICLE.torque_front_min_nm, VEHICLE.torque_rear_min_nm, VEHICLE.steer_max_rad]]
+CONTROLS[:4] = [
+    VEHICLE.control_lower,
+    VEHICLE.control_upper,
+    [0.0, 0.0, 0.0],
+    [VEHICLE.torque_front_min_nm, VEHICLE.torque_rear_min_nm, VEHICLE.steer_max_rad],
+]
 
 
 def _fitted_accelerations(final_and_traj):
@@ -47,7 +51,9 @@ def _rollouts(vx, dtype, exact):
         return model.rollout(VEHICLE, batch, jnp.asarray(CONTROLS, dtype), 1.0, N_STEPS, DT, substeps)
 
 
-@pytest.mark.parametrize("vx, dtype, tol", [(5.0, jnp.float32, 1e-3), (40.0, jnp.float32, 1e-3), (20.0, jnp.float64, 1e-9)])
+@pytest.mark.parametrize(
+    "vx, dtype, tol", [(5.0, jnp.float32, 1e-3), (40.0, jnp.float32, 1e-3), (20.0, jnp.float64, 1e-9)]
+)
 def test_fitted_accelerations_fast_vs_exact(vx, dtype, tol):
     fast = _rollouts(vx, dtype, exact=False)
     exact = _rollouts(vx, dtype, exact=True)

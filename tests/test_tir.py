@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from nearlimits.core import STATE_NAMES, ParameterError, TireParams, berline, magic_formula_forces, wheel_forces
 from nearlimits.core.model import initial_state
 from nearlimits.storage.files import data_path
@@ -24,8 +25,12 @@ BOOK_TIR = data_path("tires", "pacejka-2006-205-60R15.tir")
 
 
 def _grid():
-    kappa, alpha, fz = np.meshgrid(np.linspace(-0.4, 0.4, 17), np.linspace(-0.3, 0.3, 13),
-                                   np.array([500.0, 2500.0, 4000.0, 6500.0, 9000.0]), indexing="ij")
+    kappa, alpha, fz = np.meshgrid(
+        np.linspace(-0.4, 0.4, 17),
+        np.linspace(-0.3, 0.3, 13),
+        np.array([500.0, 2500.0, 4000.0, 6500.0, 9000.0]),
+        indexing="ij",
+    )
     return kappa.ravel(), alpha.ravel(), fz.ravel()
 
 
@@ -52,7 +57,7 @@ def test_book_tire_written_and_read_back_gives_identical_forces(tmp_path):
 def test_shipped_book_tir_is_the_writer_output_of_the_reference_set():
     text = BOOK_TIR.read_text()
     assert parse_tir(text).tire == TireParams()
-    body = text[text.index("[MDI_HEADER]"):]
+    body = text[text.index("[MDI_HEADER]") :]
     assert body == tir_text(TireParams(), width_m=0.205)
     comment = "\n".join(line[2:] for line in text.splitlines() if line.startswith("$ "))
     assert text == tir_text(TireParams(), comment, width_m=0.205)
@@ -108,7 +113,7 @@ WHATEVER = "text with $ and ! inside"
 
 def _coefficient_lines(tire: TireParams) -> str:
     text = tir_text(tire)
-    return text[text.index("[SCALING_COEFFICIENTS]"):]
+    return text[text.index("[SCALING_COEFFICIENTS]") :]
 
 
 def test_units_are_converted_to_si_and_odd_syntax_is_tolerated():
@@ -137,11 +142,17 @@ def test_mf52_file_without_pky4_uses_the_52_stiffness_law():
     assert np.array_equal(_forces(t.tire, k, a, z)[1], fy_book)
 
 
-@pytest.mark.parametrize("drop, field", [
-    ("PKY1", "LATERAL_COEFFICIENTS.PKY1"), ("FNOMIN", "VERTICAL.FNOMIN"), ("QSY1", "ROLLING_COEFFICIENTS.QSY1"),
-    ("RHX1", "LONGITUDINAL_COEFFICIENTS.RHX1"), ("FITTYP", "MODEL.FITTYP"),
-    ("UNLOADED_RADIUS", "DIMENSION.UNLOADED_RADIUS"),
-])
+@pytest.mark.parametrize(
+    "drop, field",
+    [
+        ("PKY1", "LATERAL_COEFFICIENTS.PKY1"),
+        ("FNOMIN", "VERTICAL.FNOMIN"),
+        ("QSY1", "ROLLING_COEFFICIENTS.QSY1"),
+        ("RHX1", "LONGITUDINAL_COEFFICIENTS.RHX1"),
+        ("FITTYP", "MODEL.FITTYP"),
+        ("UNLOADED_RADIUS", "DIMENSION.UNLOADED_RADIUS"),
+    ],
+)
 def test_a_missing_key_the_model_needs_is_an_error_naming_it(drop, field):
     text = "\n".join(ln for ln in tir_text(TireParams()).splitlines() if not ln.startswith(drop + " "))
     with pytest.raises(ParameterError) as err:
@@ -149,20 +160,23 @@ def test_a_missing_key_the_model_needs_is_an_error_naming_it(drop, field):
     assert err.value.field == field
 
 
-@pytest.mark.parametrize("key, value, field", [
-    ("PDX1", "-0.2", "LONGITUDINAL_COEFFICIENTS.PDX1"),         # no longitudinal peak
-    ("PCX1", "0.0", "LONGITUDINAL_COEFFICIENTS.PCX1"),          # no shape, no peak
-    ("PCY1", "2.3", "LATERAL_COEFFICIENTS.PCY1"),               # force reverses at large slip
-    ("PKY1", "14.95", "LATERAL_COEFFICIENTS.PKY1"),             # cornering stiffness sign mistake
-    ("PKY2", "-2.13", "LATERAL_COEFFICIENTS.PKY2"),
-    ("PDX2", "-1.5", "LONGITUDINAL_COEFFICIENTS.PDX2"),         # friction gone at double load
-    ("FNOMIN", "4.0e6", "VERTICAL.FNOMIN"),                     # absurd nominal load
-    ("LMUY", "0.0", "SCALING_COEFFICIENTS.LMUY"),
-    ("FITTYP", "7", "MODEL.FITTYP"),
-    ("TYRESIDE", "'MIDDLE'", "MODEL.TYRESIDE"),
-    ("PEX1", "'abc'", "LONGITUDINAL_COEFFICIENTS.PEX1"),
-    ("LENGTH", "'furlong'", "UNITS.LENGTH"),
-])
+@pytest.mark.parametrize(
+    "key, value, field",
+    [
+        ("PDX1", "-0.2", "LONGITUDINAL_COEFFICIENTS.PDX1"),  # no longitudinal peak
+        ("PCX1", "0.0", "LONGITUDINAL_COEFFICIENTS.PCX1"),  # no shape, no peak
+        ("PCY1", "2.3", "LATERAL_COEFFICIENTS.PCY1"),  # force reverses at large slip
+        ("PKY1", "14.95", "LATERAL_COEFFICIENTS.PKY1"),  # cornering stiffness sign mistake
+        ("PKY2", "-2.13", "LATERAL_COEFFICIENTS.PKY2"),
+        ("PDX2", "-1.5", "LONGITUDINAL_COEFFICIENTS.PDX2"),  # friction gone at double load
+        ("FNOMIN", "4.0e6", "VERTICAL.FNOMIN"),  # absurd nominal load
+        ("LMUY", "0.0", "SCALING_COEFFICIENTS.LMUY"),
+        ("FITTYP", "7", "MODEL.FITTYP"),
+        ("TYRESIDE", "'MIDDLE'", "MODEL.TYRESIDE"),
+        ("PEX1", "'abc'", "LONGITUDINAL_COEFFICIENTS.PEX1"),
+        ("LENGTH", "'furlong'", "UNITS.LENGTH"),
+    ],
+)
 def test_physically_impossible_or_malformed_values_name_the_key(key, value, field):
     lines = [f"{key} = {value}" if ln.startswith(key + " ") else ln for ln in tir_text(TireParams()).splitlines()]
     with pytest.raises(ParameterError) as err:
