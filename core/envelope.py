@@ -250,14 +250,20 @@ def _row_sampler(key: tuple, substeps: int, dtype: str, n_steps: int, dt_s: floa
     return rows
 
 
-def choose_batch(n_samples: int) -> int:
+def choose_batch(n_samples: int, substeps: int = 1) -> int:
     """Rollouts per compiled call: a power of two >= n for small n (>= 64), else whichever of
-    _BATCH_CHOICES: the largest whose padding stays within 5 % of n, else the one padding least."""
+    _BATCH_CHOICES: the largest whose padding stays within 5 % of n, else the one padding least.
+
+    Slow conditions integrate ``substeps`` RK4 steps per 1 ms: their batches shrink in proportion
+    (powers of two, at least 256 rollouts), so that a batch takes about as long as at one sub-step
+    and progress reports and cancellation, which happen between batches, stay as frequent."""
+    cap = max(256, BATCH_SIZE >> (max(1, int(substeps)) - 1).bit_length())
     if n_samples <= _BATCH_CHOICES[0]:
-        return max(64, 1 << (int(n_samples) - 1).bit_length())
+        return min(cap, max(64, 1 << (int(n_samples) - 1).bit_length()))
     padded = {b: -(-n_samples // b) * b for b in _BATCH_CHOICES}
     within = [b for b in _BATCH_CHOICES if padded[b] <= 1.05 * n_samples]
-    return max(within) if within else min(_BATCH_CHOICES, key=lambda b: (padded[b], -b))
+    best = max(within) if within else min(_BATCH_CHOICES, key=lambda b: (padded[b], -b))
+    return min(cap, best)
 
 
 def draw_controls(vehicle: VehicleParams, n_samples: int, seed: int, first_sample: int = 0) -> np.ndarray:
@@ -309,7 +315,7 @@ def sample_envelope(
     dtype = str(dtype)
     n_steps = int(round(horizon_s / dt_s))
     substeps = sampling_substeps(vehicle, float(vx_mps), horizon_s, dt_s)
-    batch = choose_batch(n_samples)
+    batch = choose_batch(n_samples, substeps)
     fn = _row_sampler(compile_key(vehicle), substeps, dtype, n_steps, float(dt_s))
 
     controls = draw_controls(vehicle, n_samples, seed, first_sample).astype(dtype)

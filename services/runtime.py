@@ -71,6 +71,8 @@ class Limits:
         n_steps = max(1, round(horizon_s / SAMPLING_DT_S))
         try:
             substeps = sampling_substeps(vehicle, float(vx_mps), float(horizon_s), SAMPLING_DT_S)
+        except NearLimitsError:
+            raise  # a condition the model refuses (sub-step cap): the 422 naming it, not a 413
         except (OverflowError, ValueError, ZeroDivisionError):
             return math.inf
         factor = FLOAT64_COST if precision == "float64" else 1.0

@@ -87,7 +87,8 @@ def test_the_uploaded_grippier_tire_widens_the_envelope(client, uploaded):
     _, vehicle_id = uploaded
     params = client.get(f"/api/vehicles/{vehicle_id}").json()["params"]
     ay_book = _max_abs_ay(client, "berline")
-    ay_adams = _max_abs_ay(client, params)
+    ay_adams = _max_abs_ay(client, vehicle_id)  # the upload's id, resolved on the server's store
+    assert _max_abs_ay(client, params) == ay_adams  # the same car sent inline
     # Same controls (seed 0), a tire with mu_y 1.05 at every load against the book's 0.99 - 0.145 dfz
     # (0.96 at the berline's front load): a larger lateral envelope (docs/vehicles.md: +17 % at 10^4).
     print(f"max |a_Y| at 20 m/s, 256 samples: book tire {ay_book:.3f}, CommonRoad tire {ay_adams:.3f} m/s^2")

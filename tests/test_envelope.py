@@ -167,3 +167,17 @@ def test_the_name_and_the_parameters_are_not_part_of_the_compile_key():
     heavy = sample_envelope(CAR.replace(mass_kg=1829.1), 20.0, n_samples=64, seed=0).accel
     i = np.argmax(ref[:, 0])
     assert heavy[i, 0] == pytest.approx(ref[i, 0] * 1820.0 / 1829.1, rel=2e-3) and heavy[i, 0] < ref[i, 0]
+
+
+def test_slow_conditions_get_smaller_batches_so_cancellation_stays_prompt():
+    """Progress and cancellation happen between batches: a batch at 32 sub-steps per 1 ms must hold
+    about 1/32 of the rollouts of a one-sub-step batch (never fewer than 256), in powers of two."""
+    from nearlimits.core.envelope import BATCH_SIZE, choose_batch
+
+    n = 12 * BATCH_SIZE  # no padding at any batch size
+    assert choose_batch(n, 1) == BATCH_SIZE
+    for substeps in (2, 4, 8, 16, 32, 64):
+        b = choose_batch(n, substeps)
+        assert b == max(256, BATCH_SIZE // substeps) and b & (b - 1) == 0
+    assert choose_batch(2000, 1) == choose_batch(2000, 4) == 2048  # the viewer's chunks keep one shape
+    assert choose_batch(100, 64) == 128

@@ -30,7 +30,7 @@ async def paper() -> schemas.Approximation:
 )
 async def fit(req: schemas.FitRequest, runtime: RuntimeDep, client: ClientDep) -> schemas.JobCreated:
     runtime.limits.check_envelope(req.samples)
-    vehicle = resolve_vehicle(req.vehicle)
+    vehicle = resolve_vehicle(req.vehicle, runtime.vehicles)
     speeds = tuple(float(v) for v in np.linspace(req.v_min, req.v_max, req.speeds))
     job = runtime.jobs.submit(
         "fit",
@@ -48,7 +48,7 @@ async def fit(req: schemas.FitRequest, runtime: RuntimeDep, client: ClientDep) -
 )
 async def quality(req: schemas.QualityRequest, request: Request, runtime: RuntimeDep, client: ClientDep):
     runtime.limits.check_envelope(req.samples)
-    vehicle = resolve_vehicle(req.vehicle)
+    vehicle = resolve_vehicle(req.vehicle, runtime.vehicles)
     approx = resolve_approximation(req.approximation.model_dump() if req.approximation is not None else None)
     # The vehicle's name is a label, not a parameter: it stays out of the key (as it must stay out
     # of the compile key), and the answer names the vehicle as this request did.

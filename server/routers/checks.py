@@ -39,7 +39,7 @@ async def check(req: schemas.CheckRequest, runtime: RuntimeDep, client: ClientDe
     size = len(req.text.encode("utf-8"))
     if size > limit:
         raise ApiError(413, "text", f"must be at most {limit} bytes (NEARLIMITS_MAX_UPLOAD_BYTES), got {size}")
-    vehicle = resolve_vehicle(req.vehicle)
+    vehicle = resolve_vehicle(req.vehicle, runtime.vehicles)
     approx = resolve_approximation(req.approximation.model_dump() if req.approximation is not None else None)
     track = None
     if req.track is not None:

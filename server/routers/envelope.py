@@ -100,7 +100,14 @@ def checked_query(runtime, req: schemas.EnvelopeRequest, want_npz: bool, as_job:
             f"ask for format=npz or set include_points=false (got {req.samples})",
         )
     query = EnvelopeQuery(
-        resolve_vehicle(req.vehicle), req.vx, req.vy, req.mu, req.samples, req.seed, req.horizon_s, req.precision
+        resolve_vehicle(req.vehicle, runtime.vehicles),
+        req.vx,
+        req.vy,
+        req.mu,
+        req.samples,
+        req.seed,
+        req.horizon_s,
+        req.precision,
     )
     if not as_job and runtime.cache.peek(query) is None:
         cost = limits.sampling_cost_s(query.vehicle, req.vx, req.samples, req.horizon_s, req.precision)

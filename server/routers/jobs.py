@@ -32,7 +32,7 @@ async def _inputs(runtime: Runtime, req: schemas.CompareRequest, planner: str = 
     """Validated inputs of a drive or compare request (the track is parsed here, off the event loop,
     so an unknown id or a bad field is a 404 / 422 before anything is queued)."""
     runtime.limits.check_laps(req.laps)
-    vehicle = resolve_vehicle(req.vehicle)
+    vehicle = resolve_vehicle(req.vehicle, runtime.vehicles)
     approx = resolve_approximation(req.approximation.model_dump()) if req.approximation is not None else None
     runtime.tracks.find(req.track)
     return DriveInputs(

@@ -34,7 +34,7 @@ def created(job: Job) -> schemas.JobCreated:
     "GET /api/racelines/{id}.csv)",
 )
 async def raceline(req: schemas.RaceLineRequest, runtime: RuntimeDep, client: ClientDep) -> schemas.JobCreated:
-    vehicle = resolve_vehicle(req.vehicle)
+    vehicle = resolve_vehicle(req.vehicle, runtime.vehicles)
     approx = resolve_approximation(req.approximation.model_dump() if req.approximation is not None else None)
     runtime.tracks.find(req.track)  # an unknown id is a 404 before anything is queued
     track = await run_in_threadpool(runtime.tracks.load, req.track)
