@@ -309,6 +309,8 @@ def magic_formula_forces(kappa, alpha_iso_rad, fz_n, mu, tire: TireParams):
     identities replace trigonometric calls: cos(atan x) = 1/sqrt(1 + x^2) and, when pKy4 == 2,
     sin(2 atan t) = 2t / (1 + t^2). ``_fastmath.exact_math()`` selects jnp's functions instead.
     """
+    # One screen longer than the house limit: the book's equations 4.E1-4.E67 in their own order,
+    # so that each line can be checked against its equation; split, the numbering would scatter.
     p = tire
     m = _fastmath.ops()
     fast = m.fast
