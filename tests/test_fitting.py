@@ -50,7 +50,9 @@ def test_each_row_keeps_the_claimed_fraction(fit, sweeps):
         assert np.all(kept >= ROW_COVERAGE)
     # The quality the fit reports is what approximation_quality measures on the same samples.
     again = approximation_quality(fit.approximation, sweeps[0] + sweeps[1], n_mc=5000)
-    for q, r in zip(fit.quality, again, strict=True):
+    per_condition, complete = fit.quality[:-1], fit.quality[-1]
+    assert complete["vy_mps"] == "complete"  # the last row is the union over v_y0, the paper's complete set
+    for q, r in zip(per_condition, again, strict=True):
         assert q["coverage"] == pytest.approx(r["coverage"]) and q["false_feasible"] == pytest.approx(
             r["false_feasible"]
         )
