@@ -19,10 +19,13 @@ plant (``core.model``), stepped at 1 ms inside one jitted ``lax.scan`` per repla
   (L + K_us v^2) kappa, K_us = M/L (l_r/C_f - l_f/C_r)), plus feedback on e and e_psi whose gains
   place the poles of the kinematic lateral-error dynamics e'' = v^2/(L + K_us v^2) delta at
   ``omega_n`` and ``zeta`` at every speed (gain scheduling), a small clamped integral on e (the
-  offset of tire saturation in long corners) and yaw-rate damping.
+  offset of tire saturation in long corners) and yaw-rate damping, raised by -K_us(a_x) v where
+  braking makes the car oversteer (K_us(a_x) < 0, :func:`dynamic_understeer_table`): the loop's car
+  is then at least neutral, with no critical speed.
 - **Longitudinal** (:func:`acceleration_command`, :func:`axle_forces`, :func:`wheel_torques`):
   feedforward M a_x,plan + drag + rolling resistance + speed feedback under a braking look-ahead,
-  split into axle forces inside each axle's friction circle (braking by the dynamic axle loads,
+  split into axle forces inside each axle's friction circle (loads from the demand clipped to what
+  the car can reach, :func:`load_acceleration`; braking by the dynamic axle loads,
   drive by the torque limits, lateral grip first), turned into wheel torques with the steered
   wheels' -F_yf sin(delta) compensated, through a wheel-slip limiter (ABS / traction control) and a
   side-slip rear-brake release, clipped to the vehicle's control box.
@@ -50,6 +53,8 @@ from .tracking_calibration import (
     axle_cornering_stiffness,
     axle_slip_tables,
     braking_capability,
+    drive_capability,
+    dynamic_understeer_table,
     side_slip_gradient,
     understeer_gradient,
 )
@@ -103,6 +108,9 @@ class TrackingGains:
     drive_friction_share: float = 0.85
     """Drive force on an axle is limited to what is left inside this share of its friction circle
     beside the lateral force the turn needs (lateral grip first; braking keeps the full circle)."""
+    yaw_stabilization: bool = True
+    """Yaw-rate feedback raised where braking makes the car oversteer (:func:`steering`); False:
+    ``yaw_damping_s`` alone."""
     nonlinear_slip: bool = True
     """Steering feedforward and model side-slip from the tire's nonlinear steady-state slip angles
     (:func:`axle_slip_tables`); False: the linear car (understeer gradient, cornering stiffness)."""
@@ -212,12 +220,15 @@ def steering(
     integral,
     mu_dt,
     slip_tables,
+    us_table=None,
+    ax_mps2=0.0,
 ):
     """Steer angle (rad) and new integral: feedforward + pole placement on e'' = v^2/(L + K_us v^2) delta.
 
     The feedforward is the steady-state steer L kappa + alpha_f - alpha_r at a_y = v^2 kappa (tire
     tables) or (L + K_us v^2) kappa (linear car); the feedback gains are scheduled with speed; the
-    yaw-rate excess over v kappa is damped (counter-steer).
+    yaw-rate excess over v kappa is damped (counter-steer), more where the car oversteers at the
+    longitudinal acceleration ``ax_mps2`` (m/s^2; ``us_table``: :func:`dynamic_understeer_table`).
     """
     vx, r = state[IVX], state[IYAW]
     L = vehicle.wheelbase_m
@@ -236,7 +247,20 @@ def steering(
         ay_ff = vx * vx * kappa_ff
         mag = jnp.abs(ay_ff)
         delta_ff = L * kappa_ff + jnp.sign(ay_ff) * (jnp.interp(mag, grid, slip_f) - jnp.interp(mag, grid, slip_r))
-    delta = delta_ff - k_e * e - k_chi * e_chi + integral - gains.yaw_damping_s * (r - vx * kappa)
+    if us_table is not None:
+        # The tables are the car at rest; braking (driving) lowers (raises) the understeer
+        # gradient by K_us(a_x) - K_us(0), which the steady turn asks times its a_y.
+        ax_grid, k_us_ax = (jnp.asarray(t) for t in us_table)
+        k_shift = jnp.interp(ax_mps2, ax_grid, k_us_ax) - jnp.interp(0.0, ax_grid, k_us_ax)
+        delta_ff = delta_ff + k_shift * vx * vx * kappa_ff
+    # Yaw-rate feedback: steer k_r (r - v kappa) adds k_r / v to the understeer gradient. A car
+    # that oversteers (braking moves load to the front: K_us(a_x) < 0, ``us_table``) diverges in
+    # yaw beyond its critical speed sqrt(L / -K_us); the gain is raised by -K_us(a_x) v, which
+    # makes the loop's car neutral at any speed (docs/closed-loop.md, "Second car").
+    k_r = gains.yaw_damping_s
+    if us_table is not None:
+        k_r = k_r + jnp.maximum(-jnp.interp(ax_mps2, ax_grid, k_us_ax), 0.0) * v
+    delta = delta_ff - k_e * e - k_chi * e_chi + integral - k_r * (r - vx * kappa)
     return jnp.clip(delta, -vehicle.steer_max_rad, vehicle.steer_max_rad), integral
 
 
@@ -259,7 +283,14 @@ def acceleration_command(gains: TrackingGains, ref, vx, v_ref, ax_ref, dist, bra
     return jnp.where(vx > v_allow, jnp.minimum(a_cmd, -brake_cap_mps2 - gains.speed_gain_1ps * (vx - v_allow)), a_cmd)
 
 
-def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd):
+def load_acceleration(vehicle: VehicleParams, gains: TrackingGains, a_cmd, brake_cap_mps2: float):
+    """The longitudinal acceleration the load transfer is estimated from, m/s^2: the demand clipped
+    to what the car can reach (its braking capability and :func:`drive_capability`). Far behind its
+    plan the demand reached ~26 m/s^2, which put all the load on one axle (no drive for the berline)."""
+    return jnp.clip(a_cmd, -brake_cap_mps2, drive_capability(vehicle, gains.friction_estimate))
+
+
+def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, brake_cap_mps2: float = 7.0):
     """Longitudinal forces (front, rear, N) that deliver ``a_cmd`` against drag and rolling
     resistance, and the front axle's lateral force (N) the turn needs.
 
@@ -277,8 +308,9 @@ def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd):
     f_total = m * a_cmd + drag + rolling  # body-frame force the tires must give, N
     fyf = m * ay_est * vehicle.lr_m / L  # front axle lateral force the turn needs, N
     fyr = m * ay_est * vehicle.lf_m / L
-    fzf = m * (g * vehicle.lr_m - h * a_cmd) / L
-    fzr = m * (g * vehicle.lf_m + h * a_cmd) / L
+    a_load = load_acceleration(vehicle, gains, a_cmd, brake_cap_mps2)
+    fzf = m * (g * vehicle.lr_m - h * a_load) / L
+    fzr = m * (g * vehicle.lf_m + h * a_load) / L
     mu_e = gains.friction_estimate
     cap_f = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzf) ** 2 - fyf**2, 0.0))
     cap_r = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzr) ** 2 - fyr**2, 0.0))
@@ -355,6 +387,7 @@ def control_law(
     brake_cap_mps2: float = 7.0,
     k_beta: float = 0.0,
     slip_tables=None,
+    us_table=None,
 ):
     """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
 
@@ -365,10 +398,13 @@ def control_law(
     """
     (xr, yr, hr, kappa, v_ref, ax_ref, dist), kappa_ff = reference_point(gains, ref, state[IX], state[IY], ref_dt_s)
     e, e_chi = tracking_errors(vehicle, gains, state, xr, yr, hr, kappa, k_beta, slip_tables)
-    delta, integral = steering(vehicle, gains, k_us, state, kappa, kappa_ff, e, e_chi, integral, mu_dt, slip_tables)
     vx = state[IVX]
     a_cmd = acceleration_command(gains, ref, vx, v_ref, ax_ref, dist, brake_cap_mps2)
-    ff, fr, fyf = axle_forces(vehicle, gains, vx, kappa, a_cmd)
+    a_load = load_acceleration(vehicle, gains, a_cmd, brake_cap_mps2)
+    delta, integral = steering(
+        vehicle, gains, k_us, state, kappa, kappa_ff, e, e_chi, integral, mu_dt, slip_tables, us_table, a_load
+    )
+    ff, fr, fyf = axle_forces(vehicle, gains, vx, kappa, a_cmd, brake_cap_mps2)
     t_f, t_r = wheel_torques(vehicle, gains, state, delta, ff, fr, fyf, a_cmd)
     return jnp.stack([t_f, t_r, delta]), integral, jnp.stack([e, e_chi])
 
@@ -402,13 +438,14 @@ def run_period(
     with jax.ensure_compile_time_eval():  # a constant of the vehicle, not traced
         k_beta = side_slip_gradient(vehicle)
         slip_tables = axle_slip_tables(vehicle) if gains.nonlinear_slip else None
+        us_table = dynamic_understeer_table(vehicle) if gains.yaw_stabilization else None
     ref = jnp.asarray(ref, state0.dtype)
     mu = jnp.asarray(mu, state0.dtype)
 
     def body(carry, _):
         s, integ = carry
         u, integ, diag = control_law(
-            vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta, slip_tables
+            vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta, slip_tables, us_table
         )
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]
@@ -432,6 +469,9 @@ __all__ = [
     "axle_slip_tables",
     "braking_capability",
     "control_law",
+    "drive_capability",
+    "dynamic_understeer_table",
+    "load_acceleration",
     "reference_from_samples",
     "reference_point",
     "run_period",

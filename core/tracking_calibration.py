@@ -1,7 +1,7 @@
 """What the tracking controller knows about its car, computed once from the vehicle's parameters and tire.
 
 Axle cornering stiffness, the linear understeer and side-slip gradients, the steady-state slip
-tables of the nonlinear tire curve, and the straight-line braking the plant can hold (also the
+tables of the nonlinear tire curve, and the straight-line braking and drive the plant can hold (also the
 planners' default deceleration bound). All are cached per vehicle: the controller never calls the
 tire model online.
 """
@@ -45,6 +45,53 @@ def braking_capability(vehicle: VehicleParams, mu: float = 1.0) -> float:
         fr = min(2.0 * -vehicle.torque_rear_min_nm / vehicle.wheel_radius_m, mu * max(fzr, 0.0))
         a = (ff + fr) / m
     return 0.95 * a
+
+
+@functools.lru_cache(maxsize=16)
+def drive_capability(vehicle: VehicleParams, mu: float = 1.0) -> float:
+    """Straight-line acceleration the plant's drive can give, m/s^2 (positive), before drag and rolling.
+
+    Each driven axle gives 2 T_max / r_w or its tires' grip under load transfer (the rear loads up
+    as the car pitches back), whichever is lower; the sum over the axles, divided by the mass.
+    """
+    m, g, h, L = vehicle.mass_kg, GRAVITY_MPS2, vehicle.cog_height_m, vehicle.wheelbase_m
+    a = 0.0
+    for _ in range(30):  # fixed point: the loads depend on the acceleration
+        fzf = m * (g * vehicle.lr_m - h * a) / L
+        fzr = m * (g * vehicle.lf_m + h * a) / L
+        ff = min(2.0 * vehicle.torque_front_max_nm / vehicle.wheel_radius_m, mu * max(fzf, 0.0))
+        fr = min(2.0 * vehicle.torque_rear_max_nm / vehicle.wheel_radius_m, mu * max(fzr, 0.0))
+        a = (ff + fr) / m
+    return a
+
+
+UNDERSTEER_TABLE_POINTS = 25
+"""Points of the dynamic understeer-gradient table (see :func:`dynamic_understeer_table`)."""
+
+
+@functools.lru_cache(maxsize=16)
+def dynamic_understeer_table(vehicle: VehicleParams) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Linear understeer gradient against the longitudinal acceleration: (a_x grid m/s^2, K_us rad per m/s^2).
+
+    Braking moves load M h a_x / L to the front: the axles' cornering stiffness follows their
+    loads through the tire's load sensitivity, and K_us = M/L (l_r/C_f - l_f/C_r) falls. A car
+    that is neutral at rest (a tire whose cornering stiffness is proportional to its load) is
+    then oversteering, with a critical speed sqrt(L / -K_us). Grid: +-1 g.
+    """
+    m, g, h, L = vehicle.mass_kg, GRAVITY_MPS2, vehicle.cog_height_m, vehicle.wheelbase_m
+    fzf, _, fzr, _ = vehicle.static_wheel_loads_n
+    grid = np.linspace(-g, g, UNDERSTEER_TABLE_POINTS)
+    shift = m * h * grid / (2.0 * L)  # per wheel, N
+    a = 1e-3
+    stiffness = []
+    for fz in (np.maximum(fzf - shift, 1.0), np.maximum(fzr + shift, 1.0)):
+        fz = jnp.asarray(fz)
+        zero = jnp.zeros_like(fz)
+        _, fy_p = magic_formula_forces(zero, zero + a, fz, 1.0, vehicle.tire)
+        _, fy_m = magic_formula_forces(zero, zero - a, fz, 1.0, vehicle.tire)
+        stiffness.append(2.0 * np.abs(np.asarray(fy_p - fy_m)) / (2 * a))
+    k_us = m / L * (vehicle.lr_m / stiffness[0] - vehicle.lf_m / stiffness[1])
+    return tuple(map(float, grid)), tuple(map(float, k_us))
 
 
 @functools.lru_cache(maxsize=16)
@@ -96,9 +143,12 @@ def axle_slip_tables(vehicle: VehicleParams) -> tuple[tuple[float, ...], tuple[f
 
 __all__ = [
     "SLIP_TABLE_POINTS",
+    "UNDERSTEER_TABLE_POINTS",
     "axle_cornering_stiffness",
     "axle_slip_tables",
     "braking_capability",
+    "drive_capability",
+    "dynamic_understeer_table",
     "side_slip_gradient",
     "understeer_gradient",
 ]

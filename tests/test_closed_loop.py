@@ -21,10 +21,12 @@ from nearlimits.core.track import Track, parse_tum_csv
 from nearlimits.core.tracking import (
     TrackingGains,
     braking_capability,
+    dynamic_understeer_table,
     reference_from_samples,
     run_period,
     understeer_gradient,
 )
+from nearlimits.core.vehicle import preset
 from nearlimits.storage import data_path
 
 VEH = berline()
@@ -89,6 +91,76 @@ def test_braking_capability_is_the_front_brake_limit():
     front_only = 2 * 1500 / VEH.wheel_radius_m / VEH.mass_kg
     assert front_only < a < 9.81
     assert 7.0 < a < 8.0
+
+
+def _braking_circle_run(vehicle, gains, radius_m: float, speed_mps: float, decel_mps2: float, seconds: float):
+    """Brake at ``decel_mps2`` along a circle from ``speed_mps``, starting in the steady turn; the
+    reference (speed falling at the deceleration) is rebuilt every 0.1 s from the car's angle and
+    speed. Returns the lateral errors every 1 ms."""
+    k_us = understeer_gradient(vehicle)
+    state = np.array(initial_state(vehicle, speed_mps, 0.0, jnp.float64))
+    state[5] = speed_mps / radius_m
+    integ = jnp.asarray(0.0, jnp.float64)
+    errs = []
+    t = np.arange(301) * 0.01
+    for _ in range(int(round(seconds / 0.1))):
+        v0 = float(np.hypot(state[3], state[4]))
+        v = np.maximum(v0 - decel_mps2 * t, 1.0)
+        phi = math.atan2(state[0], radius_m - state[1]) + np.concatenate([[0.0], np.cumsum(v[:-1] * 0.01)]) / radius_m
+        ref = reference_from_samples(radius_m * np.sin(phi), radius_m * (1 - np.cos(phi)), v, -decel_mps2 + 0 * t, 0.01)
+        s, integ, _, _, logs = run_period(
+            vehicle,
+            gains,
+            k_us,
+            jnp.asarray(state),
+            integ,
+            ref.stacked(),
+            1.0,
+            100,
+            1e-3,
+            0.01,
+            round(braking_capability(vehicle), 3),
+        )
+        state = np.asarray(s)
+        errs.append(np.asarray(logs)[:, 0])
+    return np.concatenate(errs)
+
+
+def test_understeer_falls_under_braking_and_the_bmw_is_neutral_at_rest():
+    # Braking moves M h a_x / L of load to the front; cornering stiffness follows the load, so the
+    # understeer gradient falls. At a_x = 0 the table is the static gradient.
+    for vehicle in (VEH, preset("bmw_320i")):
+        grid, k_us = (np.asarray(t) for t in dynamic_understeer_table(vehicle))
+        assert np.all(np.diff(k_us) > 0.0)
+        assert np.interp(0.0, grid, k_us) == pytest.approx(understeer_gradient(vehicle), abs=1e-5)
+    # CommonRoad's tire has K_y proportional to F_z on both axles: a neutral car at rest (|K_us| below
+    # 0.01 deg/g), oversteering under any braking, with a critical speed under 35 m/s at 5 m/s^2
+    bmw = preset("bmw_320i")
+    grid, k_us = (np.asarray(t) for t in dynamic_understeer_table(bmw))
+    assert abs(math.degrees(understeer_gradient(bmw)) * 9.81) < 0.01
+    k_brake = np.interp(-5.0, grid, k_us)
+    assert k_brake < 0.0 and math.sqrt(bmw.wheelbase_m / -k_brake) < 35.0
+
+
+@pytest.fixture(scope="module")
+def bmw_braking_turns():
+    # R = 200 m from 40 m/s (a_y = 8 m/s^2) braking at 4 m/s^2 for 3 s: the BMW's critical speed
+    # at 4 m/s^2 is ~37 m/s; the total demand (0.92 g at the start) is inside its grip.
+    bmw = preset("bmw_320i")
+    return {
+        flag: _braking_circle_run(bmw, TrackingGains(yaw_stabilization=flag), 200.0, 40.0, 4.0, 3.0)
+        for flag in (False, True)
+    }
+
+
+def test_oversteer_compensation_cuts_the_drift_of_an_oversteering_car_on_a_braking_turn(bmw_braking_turns):
+    # Without it the car, past its critical speed and steered by its at-rest slip tables, turns
+    # inside the circle (left positive): more than 3 m after 3 s (measured 6.1 m).
+    off, on = bmw_braking_turns[False], bmw_braking_turns[True]
+    assert off[-1] > 3.0
+    # the dynamic understeer in the feedforward and the raised yaw damping: measured 3.3 m (the
+    # at-rest slip tables still miss the slips' nonlinear shift under braking); bound 0.7 of it
+    assert np.max(np.abs(on)) < 0.7 * np.max(np.abs(off))
 
 
 # ---- scripted planners on a circular track --------------------------------------------------
