@@ -19,9 +19,10 @@ plant (``core.model``), stepped at 1 ms inside one jitted ``lax.scan`` per repla
   (L + K_us v^2) kappa, K_us = M/L (l_r/C_f - l_f/C_r)), plus feedback on e and e_psi whose gains
   place the poles of the kinematic lateral-error dynamics e'' = v^2/(L + K_us v^2) delta at
   ``omega_n`` and ``zeta`` at every speed (gain scheduling), a small clamped integral on e (the
-  offset of tire saturation in long corners) and yaw-rate damping, raised by -K_us(a_x) v where
-  braking makes the car oversteer (K_us(a_x) < 0, :func:`dynamic_understeer_table`): the loop's car
-  is then at least neutral, with no critical speed.
+  offset of tire saturation in long corners) and yaw-rate damping. Braking moves load to the
+  front and lowers the understeer gradient (:func:`dynamic_understeer_table`): the feedforward is
+  shifted by (K_us(a_x) - K_us(0)) a_y, and where K_us(a_x) < 0 the yaw-rate gain is raised by
+  -K_us(a_x) v, so that the loop's car is at least neutral, with no critical speed.
 - **Longitudinal** (:func:`acceleration_command`, :func:`axle_forces`, :func:`wheel_torques`):
   feedforward M a_x,plan + drag + rolling resistance + speed feedback under a braking look-ahead,
   split into axle forces inside each axle's friction circle (loads from the demand clipped to what
