@@ -53,6 +53,10 @@ class CheckInputs:
     qss_share: float = 1.0
     closed: bool | None = None
     max_bytes: int = MAX_TEXT_BYTES
+    lateral_limit_m: float = 1.0
+    """Lateral error beyond which the driven car did not follow, m."""
+    speed_tolerance: float = 0.10
+    """Speed deficit (share of the plan) beyond which the driven car did not follow."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.text, str):
@@ -102,6 +106,8 @@ def check(
         hull=inputs.hull,
         progress=lambda f: ctx.progress(0.05 + 0.93 * float(f)),
         cancel=ctx.cancelled,
+        lateral_limit_m=inputs.lateral_limit_m,
+        speed_tolerance=inputs.speed_tolerance,
     )
     result = jsonable(report.to_dict())
     result["markdown"] = report.to_markdown()

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from nearlimits.core import PRESETS, preset
-from nearlimits.core.envelope import substep_speeds
+from nearlimits.core.envelope import compile_key, substep_speeds
 from nearlimits.services import COARSE_SAMPLES, DEFAULT_SAMPLES, EnvelopeQuery, Runtime
 
 from .circuit_view import CircuitPanel
@@ -59,6 +59,7 @@ class ViewerApp:
             log.warning("viser port %d was taken; the 3D viewer listens on %d instead", self.requested_port, self.port)
         self.sessions: dict[int, dict[str, Any]] = {}
         self._warmup: threading.Thread | None = None
+        self._stopping = threading.Event()
         self._lock = threading.Lock()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
@@ -94,11 +95,21 @@ class ViewerApp:
         chunk = self.coarse_samples
 
         def run() -> None:
+            warmed: set[tuple] = set()
             try:
                 for name in names:
                     car = preset(name)
-                    for v in substep_speeds(car, speeds).values():
-                        self.runtime.envelopes.get(EnvelopeQuery(car, v, 0.0, 1.0, chunk))
+                    for substeps, v in substep_speeds(car, speeds).items():
+                        # A program depends on the car's structure and sub-steps only: another car
+                        # of the same structure already compiled it.
+                        key = (compile_key(car), substeps)
+                        if self._stopping.is_set():
+                            return
+                        if key not in warmed:
+                            warmed.add(key)
+                            self.runtime.envelopes.get(EnvelopeQuery(car, v, 0.0, 1.0, chunk))
+                if self._stopping.is_set():
+                    return
                 query = EnvelopeQuery(preset(names[0]), vx_mps, 0.0, 1.0, DEFAULT_SAMPLES)
                 self.runtime.envelopes.progressive(query, chunk)
             except Exception as exc:  # noqa: BLE001 - a warm-up failure must not stop the server
@@ -166,7 +177,9 @@ class ViewerApp:
             s["envelope"].join(5.0)
             s["circuit"].join(2.0)
         # An XLA compile cannot be interrupted, and the interpreter aborts ("exception not
-        # rethrown") if it exits while one runs in a daemon thread: let the warm-up finish.
+        # rethrown") if it exits while one runs in a daemon thread: the warm-up stops after the
+        # step under way, and that step is waited for.
+        self._stopping.set()
         if self._warmup is not None:
             self._warmup.join(180.0)
         self.replays.close()

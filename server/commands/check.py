@@ -2,30 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import sys
 from pathlib import Path
 
 import typer
 
 from .options import TIRE_HELP, VEHICLE_HELP
+from .progress import progress_bar
 
-
-@contextlib.contextmanager
-def progress_bar(desc: str, enabled: bool):
-    """A tqdm bar on stderr driven by progress(fraction) callbacks; None when disabled."""
-    if not enabled:
-        yield None
-        return
-    from tqdm import tqdm
-
-    bar = tqdm(
-        total=1000, desc=desc, leave=False, file=sys.stderr, bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}"
-    )
-    try:
-        yield lambda fraction: bar.update(max(0, int(round(fraction * 1000)) - bar.n))
-    finally:
-        bar.close()
+CLI_MAX_BYTES = 200_000_000
+"""Largest trajectory file the command line reads, bytes (a local file: far above the server's bound)."""
 
 
 def run_check(
@@ -51,42 +37,32 @@ def run_check(
     Returns the report's dict without the per-point arrays, plus the paths written.
     """
     from nearlimits.core.approximation import paper_approximation
-    from nearlimits.core.trajectory_verdict import check_trajectory, qss_trajectory
-    from nearlimits.storage import load_approximation, load_track, load_vehicle, write_json, write_text
-    from nearlimits.storage.timeseries import read_trajectory_file
+    from nearlimits.services.checks import CheckInputs, check
+    from nearlimits.services.work import WorkContext
+    from nearlimits.storage import load_approximation, load_track, load_vehicle, read_text, write_json, write_text
 
-    car = load_vehicle(vehicle, tire)
-    approx = load_approximation(approximation) if approximation is not None else paper_approximation()
-    data = read_trajectory_file(traj_path)
-    if data.speeds == "none":
-        traj = qss_trajectory(data.x_m, data.y_m, car, approx, mu, qss_share)
-    else:
-        traj = data.trajectory(closed=closed)
-    trk = load_track(track) if track is not None else None
-    report = check_trajectory(
-        traj,
-        car,
-        approx,
-        mu,
-        track=trk,
+    inputs = CheckInputs(
+        text=read_text(traj_path, "trajectory"),
+        vehicle=load_vehicle(vehicle, tire),
+        approximation=load_approximation(approximation) if approximation is not None else paper_approximation(),
+        name=str(traj_path),
+        mu=mu,
+        track=load_track(track) if track is not None else None,
         simulate=simulate,
         hull=hull,
-        progress=progress,
+        qss_share=qss_share,
+        closed=closed,
+        max_bytes=CLI_MAX_BYTES,
         lateral_limit_m=lateral_limit_m,
         speed_tolerance=speed_tolerance,
     )
-    result = report.to_dict()
-    result["source"] = {
-        "file": str(traj_path),
-        "format": data.kind,
-        "speeds": data.speeds,
-        "qss_share": qss_share if data.speeds == "none" else None,
-        "track": None if trk is None else trk.name,
-    }
+    # The API job's work, run here: the same parsing, QSS rule for files without speeds and report.
+    result = check(inputs, WorkContext(on_progress=progress))
+    markdown = result.pop("markdown")
     out = Path(out)
     md_path = out.with_suffix(".md")
     write_json(out, result)
-    write_text(md_path, report.to_markdown())
+    write_text(md_path, markdown)
     summary = {k: v for k, v in result.items() if k != "points"}
     summary.update(json_path=str(out), markdown_path=str(md_path))
     return summary
