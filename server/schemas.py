@@ -58,7 +58,7 @@ class Health(BaseModel):
         description="Features of this build (envelope, tracks, drive, fitting): "
         "all true; kept for clients that read it.",
     )
-    limits: dict[str, float] = Field(
+    limits: dict[str, int | float] = Field(
         ..., description="This server's bounds (max_samples, max_laps, max_horizon_s, ...)."
     )
 
