@@ -76,3 +76,34 @@ def test_tire_option_raises_the_saturated_cornering_limit(tmp_path):
         )
     assert ay["adams"] > 1.08 * ay["book"]
     assert ay["book"] < 0.99 * GRAVITY_MPS2 and ay["adams"] < 1.0489 * GRAVITY_MPS2
+
+
+def test_second_process_runs_the_program_from_disk_with_the_same_result(tmp_path):
+    """The first process writes the compiled rollout into the cache folder; the second runs it from
+    there (writing nothing) and writes the same file byte for byte as a process with no cache at all
+    (the traced path)."""
+    import os
+
+    cache = tmp_path / "cache"
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    args = ["--vx", "20", "--tf", "-1500", "--tr", "-1500", "--steer", "5", "--duration", "0.5"]
+    outputs = {}
+    for run, setting in (("first", str(cache)), ("second", str(cache)), ("uncached", "off")):
+        outputs[run] = tmp_path / f"{run}.json"
+        proc = subprocess.run(
+            CLI + ["simulate", *args, "--out", str(outputs[run])],
+            env={**env, "NEARLIMITS_JAX_CACHE": setting},
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr
+        if run == "first":
+            programs = {p.name: p.stat().st_mtime_ns for p in (cache / "nearlimits-programs").iterdir()}
+            assert len(programs) == 1, "the first process wrote no program"
+        if run == "second":
+            after = {p.name: p.stat().st_mtime_ns for p in (cache / "nearlimits-programs").iterdir()}
+            assert after == programs, "the second process compiled and wrote the program again"
+    first, second, uncached = (outputs[k].read_bytes() for k in ("first", "second", "uncached"))
+    assert second == first and uncached == first
+    assert 14.5 < json.loads(first)["vx"][-1] < 16.8  # braking, as in test_simulate_writes_the_trajectory

@@ -45,3 +45,110 @@ def test_second_process_reads_the_cache(tmp_path):
     second = subprocess.run([sys.executable, "-c", program], env=env, capture_output=True, text=True, check=True)
     assert second.stdout.splitlines()[1] == first.stdout.splitlines()[1]
     assert sorted(p.name for p in tmp_path.iterdir()) == entries, "the second process compiled anew"
+
+
+# --- Compiled programs on disk (core/program_cache.py): the second process neither traces nor lowers.
+
+N_STEPS = 300  # 0.3 s of braking while turning: the program has every part of simulate's (sub-step loop, scan)
+
+
+def _manoeuvre(dtype):
+    import jax.numpy as jnp
+
+    from nearlimits.core import berline, initial_state
+
+    car = berline()
+    return car, initial_state(car, 20.0, 0.0, dtype), jnp.asarray([-1500.0, -1500.0, 0.087], dtype)
+
+
+def test_program_key_names_what_the_program_depends_on(monkeypatch):
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+
+    from nearlimits.core import _fastmath
+    from nearlimits.core.program_cache import program_key
+
+    car, s0, u = _manoeuvre(jnp.float64)
+    mu = jnp.asarray(1.0, jnp.float64)
+    dev = jax.devices()[0]
+
+    def key(vehicle=car, n=N_STEPS, dt=1e-3, args=(s0, u, mu)):
+        return program_key("rollout", (vehicle, n, dt, None), args, dev)
+
+    base = key()
+    assert key() == base, "the same program must find its file again"
+    heavier = dataclasses.replace(car, mass_kg=car.mass_kg + 0.5)
+    f32 = tuple(a.astype(jnp.float32) for a in (s0, u, mu))
+    batch = (jnp.stack([s0, s0]), u, mu)
+    others = [key(vehicle=heavier), key(n=N_STEPS + 1), key(dt=5e-4), key(args=f32), key(args=batch)]
+    monkeypatch.setattr(_fastmath, "fast_math_enabled", lambda: False)
+    others.append(key())
+    assert len({base, *others}) == len(others) + 1, "a program that differs must not share a file"
+
+
+def test_program_from_disk_is_bitwise_the_traced_path(tmp_path):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from nearlimits.core import program_cache, rollout
+
+    car, s0, u = _manoeuvre(jnp.float64)
+    stale = tmp_path / ("0" * 16 + "-of-an-older-core.xprog")
+    stale.write_bytes(b"x")
+    # What simulate computed before the cache existed (mu a Python float).
+    traced = np.asarray(rollout(car, s0, u, 1.0, N_STEPS, 1e-3))
+    first = np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=tmp_path))
+    assert program_cache.last_source == "traced"
+    files = list(tmp_path.iterdir())
+    assert len(files) == 1 and not stale.exists(), "writing a program removes those of other builds"
+    second = np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=tmp_path))
+    assert program_cache.last_source == "disk"
+    assert first.tobytes() == traced.tobytes() and second.tobytes() == traced.tobytes()
+    # The car brakes and turns left: a real trajectory, not zeros compared with zeros.
+    assert second[-1, 3] < 19.0 and second[-1, 2] > 0.0
+
+    # A program file of another step count put under this key: its output shape gives it away.
+    other = np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS - 100, 1e-3, folder=tmp_path))
+    foreign = next(p for p in tmp_path.iterdir() if p != files[0])
+    files[0].write_bytes(foreign.read_bytes())
+    again = np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=tmp_path))
+    assert program_cache.last_source == "traced" and again.tobytes() == traced.tobytes()
+    assert other.shape == (N_STEPS - 99, 14)
+
+
+def test_corrupt_program_file_falls_back_and_is_rewritten(tmp_path):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from nearlimits.core import program_cache, rollout
+
+    car, s0, u = _manoeuvre(jnp.float32)
+    traced = np.asarray(rollout(car, s0, u, 1.0, N_STEPS, 1e-3))
+    program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=tmp_path)
+    (path,) = tmp_path.iterdir()
+    good = path.read_bytes()
+    # A foreign file, and a file cut short (as by a full disk or a killed writer).
+    for bad in (b"not a program", good[: len(good) // 2]):
+        path.write_bytes(bad)
+        out = np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=tmp_path))
+        assert program_cache.last_source == "traced", "a corrupt file must be retraced, not used"
+        assert out.dtype == np.float32 and out.tobytes() == traced.tobytes()
+        # ... and replaced by a working one.
+        np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=tmp_path))
+        assert program_cache.last_source == "disk"
+
+
+def test_unwritable_program_folder_still_runs(tmp_path):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from nearlimits.core import program_cache, rollout
+
+    car, s0, u = _manoeuvre(jnp.float64)
+    blocker = tmp_path / "a-file-not-a-folder"
+    blocker.write_text("x")
+    out = np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=blocker))
+    assert program_cache.last_source == "traced-unsaved"
+    assert out.tobytes() == np.asarray(rollout(car, s0, u, 1.0, N_STEPS, 1e-3)).tobytes()

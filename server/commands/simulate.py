@@ -26,7 +26,8 @@ def simulate_manoeuvre(
     import jax.numpy as jnp
     import numpy as np
 
-    from nearlimits.core import STATE_NAMES, V_STOP_MPS, WHEEL_NAMES, StateError, check_control, initial_state, rollout
+    from nearlimits.core import STATE_NAMES, V_STOP_MPS, WHEEL_NAMES, StateError, check_control, initial_state
+    from nearlimits.core.program_cache import cached_rollout
 
     if not (math.isfinite(mu) and 0.05 <= mu <= 1.5):
         raise StateError(f"mu: must be in [0.05, 1.5], got {mu}")
@@ -39,7 +40,8 @@ def simulate_manoeuvre(
     dtype = jnp.float64 if double else jnp.float32
     s0 = initial_state(vehicle, vx, vy, dtype)
     n = int(round(duration_s / dt_s))
-    traj = np.asarray(rollout(vehicle, s0, jnp.asarray([tf, tr, steer], dtype), mu, n, dt_s))
+    # The compiled program comes from the cache folder when an earlier process wrote it (no tracing).
+    traj = np.asarray(cached_rollout(vehicle, s0, jnp.asarray([tf, tr, steer], dtype), mu, n, dt_s))
     if not np.all(np.isfinite(traj)):
         raise RuntimeError("non-finite state in a rollout: please report this as a bug")
     t = np.arange(n + 1) * dt_s
