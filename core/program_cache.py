@@ -21,9 +21,9 @@ for one-call processes (the CLI); a long-lived process keeps ``rollout``'s in-me
 
 One trap, handled here: an executable that JAX itself read from its persistent cache serialises
 into a file that loads but fails to run ("Function ... not found"). So these programs stay out
-of the persistent cache (their compile is never written there, and their module is named after
-their key), a persistent-cache hit during their compile is watched for (then nothing is
-written), and a loaded program that fails to run is deleted and the traced path runs instead.
+of the persistent cache (their compile is never written there), a persistent-cache hit during
+their compile is watched for (then they are compiled under a module name of their own), and a
+loaded program that fails to run is deleted and the traced path runs instead.
 
 Not ``jax.export``: calling an exported program still lowers it in every process (and its CPU
 lowering imports scipy.linalg), and its serialisation needs the optional ``flatbuffers`` package.
@@ -234,23 +234,35 @@ def cached_rollout(
     return compiled(*args)
 
 
+@contextlib.contextmanager
+def _no_persistent_writes():
+    """JAX's persistent cache writes nothing meanwhile (these programs have their own files)."""
+    option = "jax_persistent_cache_min_compile_time_secs"
+    previous = getattr(jax.config, option)
+    jax.config.update(option, math.inf)
+    try:
+        yield
+    finally:
+        jax.config.update(option, previous)
+
+
 def _compile_fresh(vehicle, static: tuple, args: tuple, key: str):
-    """Trace, lower and compile rollout under a module name of its own, keeping it out of JAX's
-    persistent cache (the program file is its cache); returns (compiled, fresh). fresh is False
-    when the executable came from the persistent cache all the same (then it is not saved, see
-    the module docstring)."""
+    """Trace, lower and compile rollout, not from JAX's persistent cache; returns (compiled, fresh).
+
+    When another caller's compile of the same program is in the persistent cache, the program is
+    compiled once more under a module name of its own (which no other caller has; XLA then keeps
+    the nested call, a slightly larger program). fresh is False when even that one was a hit: it
+    is then not saved (see the module docstring)."""
     _, n_steps, dt, substeps = static
 
     def program(state0, control, mu):
         return rollout(vehicle, state0, control, mu, n_steps, dt, substeps)
 
     program.__name__ = program.__qualname__ = f"nearlimits_rollout_{key[-16:]}"
-    hits = _persistent_hits
-    option = "jax_persistent_cache_min_compile_time_secs"
-    previous = getattr(jax.config, option)
-    jax.config.update(option, math.inf)
-    try:
-        compiled = jax.jit(program).trace(*args).lower().compile()
-    finally:
-        jax.config.update(option, previous)
-    return compiled, _persistent_hits == hits
+    with _no_persistent_writes():
+        for lowered in (lambda: rollout.trace(vehicle, *args, *static[1:]), lambda: jax.jit(program).trace(*args)):
+            hits = _persistent_hits
+            compiled = lowered().lower().compile()
+            if _persistent_hits == hits:
+                return compiled, True
+    return compiled, False

@@ -152,3 +152,39 @@ def test_unwritable_program_folder_still_runs(tmp_path):
     out = np.asarray(program_cache.cached_rollout(car, s0, u, 1.0, N_STEPS, 1e-3, folder=blocker))
     assert program_cache.last_source == "traced-unsaved"
     assert out.tobytes() == np.asarray(rollout(car, s0, u, 1.0, N_STEPS, 1e-3)).tobytes()
+
+
+_TRAP = """
+import hashlib, sys
+import jax, jax.numpy as jnp, numpy as np, nearlimits.core as core
+from nearlimits.core import program_cache as pc
+jax.config.update('jax_persistent_cache_min_compile_time_secs', 0)
+car = core.berline()
+s0 = core.initial_state(car, 20.0, 0.0, jnp.float64)
+u, mu = jnp.asarray([-1500.0, -1500.0, 0.087], jnp.float64), jnp.asarray(1.0, jnp.float64)
+run = core.rollout if sys.argv[1] == "plain" else pc.cached_rollout
+out = np.asarray(run(car, s0, u, mu, 300, 1e-3))
+print(pc.last_source, hashlib.sha256(out.tobytes()).hexdigest())
+"""
+
+
+def test_program_already_in_the_persistent_cache_still_gets_a_working_file(tmp_path):
+    """The trap of core/program_cache.py: another process compiled the same rollout into JAX's
+    persistent cache; re-serialising that cached executable would give a file that cannot run.
+    The program file written then still runs (third process), with the same bits."""
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    env["NEARLIMITS_JAX_CACHE"] = str(tmp_path)
+
+    def run(kind):
+        proc = subprocess.run([sys.executable, "-c", _TRAP, kind], env=env, capture_output=True, text=True, check=True)
+        return proc.stdout.split()
+
+    _, plain = run("plain")
+    persistent = sorted(p.name for p in tmp_path.iterdir() if p.is_file())
+    assert persistent, "the plain process wrote nothing to the persistent cache"
+    source, written = run("cached")
+    assert source == "traced"
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_file()) == persistent, "programs stay out of it"
+    source, loaded = run("cached")
+    assert source == "disk"
+    assert written == plain and loaded == plain
