@@ -131,3 +131,50 @@ def test_a_given_profile_or_line_is_used_and_bad_ones_are_refused(spielberg, car
             make_planner("2di", spielberg, car, viability=bad, **UNTIMED)
     with pytest.raises(ParameterError, match="mu"):
         make_planner("2di", spielberg, car, mu=0.0)
+
+
+def test_the_bound_beside_the_line_is_the_tighter_parallel_curve_on_a_circle():
+    """On a circle of radius R, with the centreline as the line, the bound at an offset d from it
+    is the steady-state speed of the concentric circle of radius R - |d| (the inside one, on
+    either side of the line): v(d) / v(0) = sqrt(1 - |d| / R), to the ellipse profile's accuracy;
+    on the line it is the line's own speed exactly."""
+    from nearlimits.core.approximation import paper_approximation
+    from nearlimits.core.planners.viability import OffsetField
+    from nearlimits.core.raceline import centreline
+    from nearlimits.core.speed_profile import grip_limits
+    from nearlimits.core.track import parse_tum_csv
+
+    R = 80.0
+    t = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    track = parse_tum_csv("\n".join(f"{R * math.cos(a)},{R * math.sin(a)},6,6" for a in t), "circle",
+                          smoothing_m=0.0)
+    line = centreline(track, grip_limits(paper_approximation(), berline()))
+    field = OffsetField(track, line, line.v_mps, lateral_mps2=8.0, braking_mps2=7.0, accel_mps2=3.0,
+                        v_max_mps=90.0)
+    s = track.s_m[::40]
+    np.testing.assert_array_equal(field(s, np.zeros_like(s)), line.v_mps[::40])
+    for d in (2.0, 5.0):
+        expected = math.sqrt(1.0 - d / R)
+        for n in (d, -d):  # left is the inside of this anticlockwise circle; right gets the same
+            np.testing.assert_allclose(field(s, np.full_like(s, n)) / line.v_mps[::40], expected, rtol=2e-3)
+
+
+def test_a_plan_beside_the_race_line_is_bounded_below_the_line_speed(spielberg, car):
+    """Into the Remus hairpin (a right-hander), a plan started 3 m to the right of the race line
+    (its inside) at the line's speed must come below the line's speed where the line's own bound
+    would have let it carry it: the bound depends on the offset. The centreline-bound planner's
+    plan is not bounded that way (its rows across the track are 0)."""
+    planner = make_planner("2di", spielberg, car, viability="raceline", **UNTIMED)
+    line = planner.viability_line
+    state = line_state(spielberg, line, 1330.0)
+    beside = PlannerState(state.s_m, state.n_m - 3.0, state.xi_rad, state.vx_mps, state.vy_mps, state.yaw_rate_radps)
+    plan = planner.plan(beside)
+    assert plan.success, plan.status
+    field = planner.viability_field(plan.s_m, plan.n_m)
+    on_line = planner.viable_speed(plan.s_m)
+    assert np.all(field <= on_line + 1e-9)
+    assert np.min(field[1:] / on_line[1:]) < 0.97  # the offset costs speed somewhere on the way in
+    # and the plan keeps to the lower bound from node 2 on (from a state above it, one step of
+    # braking does not get below; the NLP bounds the field's local linear model, hence 0.1 m/s)
+    assert np.all(plan.vx_mps[2:] <= field[2:] + 0.1)
+    assert make_planner("2di", spielberg, car, **UNTIMED).viability_field is None

@@ -26,7 +26,7 @@ from .nlp import StagedNLP, build_staged_nlp
 from .options import HorizonOptions
 from .parameters import obstacle_params, obstacle_slots, track_params
 from .solve_policy import SolveCounters, SolveRequest, solve
-from .viability import periodic_speed, profile_from, viability_speed_profile
+from .viability import OffsetField, periodic_speed, profile_from, viability_speed_profile
 
 
 class FrenetMPC:
@@ -68,6 +68,9 @@ class FrenetMPC:
             track, viability, self._raceline,
             lambda: viability_speed_profile(track, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps))
         """v_max per track sample (m/s), and the race line it came from (None: centreline or an array)."""
+        self.viability_field = None if self.viability_line is None else OffsetField(
+            track, self.viability_line, self._v_viable, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps)
+        """v_max(s, n) beside the race line (:class:`.viability.OffsetField`); None for the centreline or an array."""
         self.viability_source = viability if isinstance(viability, str) else type(viability).__name__
         """"raceline", "centreline", "RaceLine" or "ndarray"."""
         self.counters = SolveCounters()
@@ -204,9 +207,11 @@ class FrenetMPC:
         t_start += self._build_time_s - built  # a first-need build (see prepare()) is not solve time
         u_prev = Ug[0] if warm else np.asarray(self._guess_controls, dtype=float)
         p_obs = P_obs.ravel(order="F")
+        n_guess = Xg[:, 1].copy()
         request = SolveRequest(
             args=nlp.start(x0_local, u_prev, Xg, Ug, warm), s_guess=Xg[:, 0],
-            params=lambda s: np.concatenate([track_params(self.track, self.viable_speed, s).ravel(order="F"), p_obs]),
+            params=lambda s: np.concatenate([track_params(self.track, self.viable_speed, s, n_guess,
+                                                          self.viability_field).ravel(order="F"), p_obs]),
             lam_g=self._lam_g, lam_x=self._lam_x, warm=warm, first_plan=self._prev is None,
             max_solve_time_s=self.options.max_solve_time_s, first_solve_time_s=self.options.first_solve_time_s,
             t_start=t_start,

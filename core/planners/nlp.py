@@ -10,7 +10,7 @@ On the grid t_k = k step_s, k = 0..N, with the planner's own model in Frenet coo
     subject to x_{k+1} = RK4(f, x_k, u_k, step_s)
                -w_right(s_k) - e_k <= corner_j(n_k, xi_k) <= w_left(s_k) + e_k   4 footprint corners
                side_o (n - n_o) >= a_n (1 - x^4) - eo_k, x = (s - s_o) / (1.4 a_s)   obstacle clearance
-               v_k <= v_max(s_k) + ev_k, k = 1..N            viability bound
+               v_k <= v_max(s_k, n_k) + ev_k, k = 1..N       viability bound (linear in s and n near the guess)
                model constraints (accelerations, steering...)
 
 The track (curvature, widths, viable speed) enters as parameters: a local linear model in s per
@@ -38,8 +38,9 @@ SIDE_BUMP_WIDTH = 1.4
 VIABILITY_WEIGHT = 0.1
 """Weight of the viability (speed) slack relative to ``track_penalty``: from a state already above
 the profile, an equal weight made the solver trade 0.5 m of track for 0.5 m/s of excess speed."""
-TRACK_ROWS = 9
-"""Parameter rows per node: s_ref, kappa0, kappa1, wl0, wl1, wr0, wr1, vmax0, vmax1 (q0 + q1 (s - s_ref))."""
+TRACK_ROWS = 11
+"""Parameter rows per node: s_ref, kappa0, kappa1, wl0, wl1, wr0, wr1, vmax0, vmax1 (q0 + q1 (s - s_ref)),
+vmax_n, n_ref (the viable speed's slope across the track, 1/s, about the guess's offset n_ref, m)."""
 OBSTACLE_ROWS = 6
 """Parameter rows per obstacle slot: s_o, n_o, semi-axis along s (scaled), semi-axis n, active, side."""
 
@@ -85,6 +86,8 @@ class StagedNLP:
     """Indices of stage k's copy of the previous control u_{k-1}, k = 0..N-1."""
     g_rate0: tuple[int, int] | None
     """(first row, count) of stage 0's control-rate constraints, or None."""
+    ie: np.ndarray
+    """Indices of the track slacks e_k (m beyond an edge, the soft state bounds included), k = 0..N."""
     solver_warm: ca.Function
     solver_cold: ca.Function
     solver_relin: ca.Function
@@ -186,7 +189,7 @@ def _track_rows(lay: _Layout, model: FrenetModel, o: HorizonOptions, x, e, ev, l
         rows += lay.con(expr - e, lo, hi)
     if o.viability_every_node or last:
         # viability: from here the corners ahead can still be taken (soft, own slack)
-        rows += lay.con(model.speed(x) - lin(7, s_k) - ev, -ca.inf, 0.0)
+        rows += lay.con(model.speed(x) - lin(7, s_k) - lin(9, n_k) - ev, -ca.inf, 0.0)
     return rows
 
 
@@ -221,8 +224,10 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
     P_trk = ca.SX.sym("trk", TRACK_ROWS, N + 1)
     P_obs = ca.SX.sym("obs", OBSTACLE_ROWS, M)
 
-    def lin(k, row, s):  # the local linear track model of node k
-        return P_trk[row, k] + P_trk[row + 1, k] * (s - P_trk[0, k])
+    def lin(k, row, q):  # the local linear track model of node k (row 9: in n about n_ref, no offset)
+        if row == 9:
+            return P_trk[9, k] * (q - P_trk[10, k])
+        return P_trk[row, k] + P_trk[row + 1, k] * (q - P_trk[0, k])
 
     def f(x, u, k):  # the model's right-hand side with node k's curvature model
         return model.rhs(x, u, lin(k, 1, x[0]))
@@ -234,13 +239,13 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
     ulb, uub = model.control_bounds()
     pen = o.track_penalty
     J = -(X[N][0] - X[0][0]) / (model.progress_scale_mps * o.horizon_s)
-    ix, iu, iup = [], [], []
+    ix, iu, iup, islack = [], [], [], []
     for k in range(N + 1):
         lay.var(X[k], xlb, xub, ix)
         if k < N:
             lay.var(UP[k], ulb, uub, iup)
             lay.var(U[k], ulb, uub, iu)
-        lay.var(ca.vertcat(E[k], EO[k], EV[k]), [0.0] * 3, [ca.inf] * 3)
+        lay.var(ca.vertcat(E[k], EO[k], EV[k]), [0.0] * 3, [ca.inf] * 3, islack)
         J += pen * (E[k] + E[k] ** 2) + pen * (EO[k] + EO[k] ** 2) + VIABILITY_WEIGHT * pen * (EV[k] + EV[k] ** 2)
         x_next = rk4(f, X[k], U[k], k, h) if k < N else None
         if k < N:  # gap-closing rows first
@@ -272,8 +277,9 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
         sizes=(int(wv.numel()), int(gv.numel()), int(pv.numel())),
         lbw=_frozen(lay.lbw), ubw=_frozen(lay.ubw), lbg=_frozen(lay.lbg), ubg=_frozen(lay.ubg),
         ix=tuple(_frozen(i) for i in ix), iu=tuple(_frozen(i) for i in iu), iup=tuple(_frozen(i) for i in iup),
-        g_rate0=g_rate0, solver_warm=solvers[0], solver_cold=solvers[1], solver_relin=solvers[2],
-        solver_rescue=solvers[3], compiled=compiled, build_time_s=time.perf_counter() - t0,
+        g_rate0=g_rate0, ie=_frozen(np.array([i[0] for i in islack])), solver_warm=solvers[0],
+        solver_cold=solvers[1], solver_relin=solvers[2], solver_rescue=solvers[3], compiled=compiled,
+        build_time_s=time.perf_counter() - t0,
     )
 
 

@@ -18,7 +18,8 @@ from .nlp import OBSTACLE_ROWS, TRACK_ROWS
 from .options import HorizonOptions
 
 
-def track_params(track: Track, viable_speed: Callable, s_guess: np.ndarray) -> np.ndarray:
+def track_params(track: Track, viable_speed: Callable, s_guess: np.ndarray, n_guess: np.ndarray | None = None,
+                 field: Callable | None = None) -> np.ndarray:
     """Local linear models of curvature, widths and viable speed around the guess's s (m, one per
     node), (TRACK_ROWS, N+1): each quantity is q0 + q1 (s - s_ref) near its node.
 
@@ -28,6 +29,11 @@ def track_params(track: Track, viable_speed: Callable, s_guess: np.ndarray) -> n
     they get the least-squares slope through 9 samples within half an interval either side of the
     node, shifted down to lie below every sample (a tangent where a width or the profile bends
     extrapolates a slope that holds for a few metres only; see docs/planners.md).
+
+    With a ``field`` v_max(s, n) (m/s; :class:`.viability.OffsetField`) and the guess's offsets
+    ``n_guess`` (m), the viable speed is modelled along s at the guess's n, and across the track by
+    the secant slope over n_guess -+ 1 m, the model shifted down to lie below the field at those
+    three offsets; without one the bound does not depend on n (rows 9-10 stay 0).
     """
     P = np.zeros((TRACK_ROWS, len(s_guess)))
     P[0] = s_guess
@@ -43,11 +49,21 @@ def track_params(track: Track, viable_speed: Callable, s_guess: np.ndarray) -> n
     P[2] = slope
     half = 0.5 * np.maximum(span, 2.0)
     dv = half[:, None] * np.linspace(-1.0, 1.0, 9)[None, :]
+    if field is not None:
+        n_col = np.asarray(n_guess, dtype=float)[:, None]
+        viable_speed = lambda s_m: field(s_m, n_col)  # noqa: E731
     for row, fn in ((3, track.width_left), (5, track.width_right), (7, viable_speed)):
         q = fn(s_guess[:, None] + dv)
         slope = (dv * (q - q.mean(axis=1)[:, None])).sum(axis=1) / (dv**2).sum(axis=1)
         P[row + 1] = slope
         P[row] = (q - slope[:, None] * dv).min(axis=1)  # shifted down onto the lowest sample
+    if field is not None:
+        n0 = np.asarray(n_guess, dtype=float)
+        f_minus, f_0, f_plus = (field(s_guess, n0 + d) for d in (-1.0, 0.0, 1.0))
+        slope_n = 0.5 * (f_plus - f_minus)
+        P[7] += np.minimum(0.0, np.minimum(f_minus - (f_0 - slope_n), f_plus - (f_0 + slope_n)))
+        P[9] = slope_n
+        P[10] = n0
     return P
 
 

@@ -182,3 +182,65 @@ def periodic_speed(track: Track, profile_mps: np.ndarray, s_m):
     any lap: the profile is periodic)."""
     L = track.length_m
     return np.interp(np.mod(s_m, L), np.append(track.s_m, L), np.append(profile_mps, profile_mps[0]))
+
+
+OFFSET_STEP_M = 1.0
+"""Spacing of the offsets from the race line at which :class:`OffsetField` holds a profile, m."""
+
+
+class OffsetField:
+    """v_max(s, n): the race line's speed, lowered off the line by what a parallel curve of the
+    line through (s, n) allows, m/s.
+
+    A plan that reaches a braking point beside the line at the line's speed may not make the
+    corner: on the inside of a corner the path is tighter, kappa / (1 - delta kappa) at an offset
+    delta from the line (positive to the left). For each offset on a grid the friction-ellipse
+    profile (:func:`ellipse_speed_profile`) of the line's parallel curve at that offset is
+    computed; the field is the line's own QSS speed times the ratio of that profile to the one at
+    delta = 0. A car |delta| beside the line on either side gets the lower of the two curves at
+    -+|delta| (the inside one, where there is a corner): the outside curve is wider, but it may
+    leave the track later, and a car that has to rejoin the line from the outside turns tighter
+    than the line does. The ratio is then made non-increasing away from the line. On the line the
+    field is the line's speed exactly; beside it, it falls with how much tighter the corners ahead
+    are from there.
+    """
+
+    def __init__(self, track: Track, line: RaceLine, v_line_mps: np.ndarray, lateral_mps2: float,
+                 braking_mps2: float, accel_mps2, v_max_mps: float):
+        self.track = track
+        self.n_line_m = np.asarray(line.n_m, dtype=float)
+        span = float(np.max(track.w_left_m + track.w_right_m))
+        self.deltas_m = np.arange(-np.ceil(span), np.ceil(span) + 0.5 * OFFSET_STEP_M, OFFSET_STEP_M)
+        kappa = np.asarray(line.kappa_1pm, dtype=float)
+        ds = np.diff(np.append(np.asarray(line.s_m, dtype=float), line.length_m))
+        profiles = []
+        for delta in self.deltas_m:
+            stretch = np.maximum(1.0 - delta * kappa, 0.05)  # a parallel curve folds where it reaches 0
+            profiles.append(ellipse_speed_profile(kappa / stretch, ds * stretch, lateral_mps2, braking_mps2,
+                                                  accel_mps2, v_max_mps))
+        P = np.array(profiles)  # (n_delta, k)
+        j0 = int(np.argmin(np.abs(self.deltas_m)))
+        ratio = np.minimum(P / P[j0], 1.0)
+        ratio = np.minimum(ratio, ratio[::-1])  # either side gets the tighter (inside) curve's speed
+        ratio[j0:] = np.minimum.accumulate(ratio[j0:], axis=0)
+        ratio[: j0 + 1] = np.minimum.accumulate(ratio[: j0 + 1][::-1], axis=0)[::-1]
+        self.v_mps = np.asarray(v_line_mps, dtype=float)[None, :] * ratio
+        """(n_delta, k) speeds, m/s, at offsets ``deltas_m`` from the line and track samples."""
+
+    def __call__(self, s_m, n_m):
+        """v_max at arc lengths ``s_m`` and offsets ``n_m`` from the centreline (m; arrays broadcast), m/s."""
+        s = np.mod(np.asarray(s_m, dtype=float), self.track.length_m)
+        k = len(self.track.s_m)
+        pos = s / self.track.step_m
+        i0 = np.floor(pos).astype(int) % k
+        fs = pos - np.floor(pos)
+        i1 = (i0 + 1) % k
+        n_line = (1.0 - fs) * self.n_line_m[i0] + fs * self.n_line_m[i1]
+        q = (np.asarray(n_m, dtype=float) - n_line - self.deltas_m[0]) / OFFSET_STEP_M
+        q = np.clip(q, 0.0, len(self.deltas_m) - 1.000001)
+        j0 = np.floor(q).astype(int)
+        fq = q - j0
+        V = self.v_mps
+        at_i0 = (1.0 - fq) * V[j0, i0] + fq * V[j0 + 1, i0]
+        at_i1 = (1.0 - fq) * V[j0, i1] + fq * V[j0 + 1, i1]
+        return (1.0 - fs) * at_i0 + fs * at_i1
