@@ -37,9 +37,10 @@ Consistency with the car (documented choices):
 - The viability profile (``viability``): "raceline" is the QSS speed profile
   (``core.speed_profile``) of the minimum-curvature line on the planner's own limits (the
   approximation times ``approximation_margin`` at mu, the straight-line braking), mapped onto the
-  track's s; "centreline" (the default: with the race line's bound the car left Spielberg 7 times
-  by up to 2.1 m, docs/near-limit-laps.md) is the friction-ellipse pass along the centreline with a_lat = margin *
-  beta, braking = min(margin alpha, -margin a_X^min(v_mid), straight_braking) and a_X^max(v) * margin.
+  track's s, lowered beside the line (``viability.OffsetField``); "centreline" (the default: with
+  the race line's bound the car still leaves the track at a few corners, docs/near-limit-laps.md)
+  is the friction-ellipse pass along the centreline with a_lat = margin * beta, braking =
+  min(margin alpha, -margin a_X^min(v_mid), straight_braking) and a_X^max(v) * margin.
 """
 
 from __future__ import annotations

@@ -10,10 +10,11 @@ docs/planners.md). Two sources, one array per track sample either way:
   centreline allows (Spielberg's centreline QSS lap is 8 % slower than its race line's).
 - ``"raceline"``: the speed profile of the minimum-curvature race line (``core.raceline``), mapped
   onto the centreline's arc length: the race line's point at centreline s (its offset n(s)) has
-  speed v_line(s), and v_max(s) = v_line(s). The MPC still chooses its own path; the bound says
-  how fast a path through that cross-section can be when it runs on the line, and only there: a
-  plan that reaches a braking point off the line at the line's speed may not make the corner
-  (measured in docs/near-limit-laps.md, why "centreline" is the planners' default).
+  speed v_line(s), and v_max(s) = v_line(s) on the line. The MPC still chooses its own path; a
+  plan that reaches a braking point off the line at the line's speed may not make the corner, so
+  beside the line the bound is lowered by :class:`OffsetField` (v_max(s, n), from the line's
+  parallel curves). Even so the car leaves the track at a few corners per lap (measured in
+  docs/near-limit-laps.md): why "centreline" is still the planners' default.
 
 The race line's QSS on the planner's own limits (the approximation with its margin, at the road's
 friction, and the car's straight-line braking) takes a few seconds (the min-curvature QP and the
