@@ -245,6 +245,11 @@ class CompareRequest(_Request):
         None, gt=0.0, le=100_000.0, description="Drive this many metres from the start line instead of whole laps."
     )
     mu: float = Field(1.0, ge=0.05, le=1.5, description="Road friction coefficient of the plant.")
+    viability: Literal["centreline", "raceline"] = Field(
+        "centreline",
+        description="The planners' speed bound: the centreline's friction-ellipse profile, or the minimum-curvature "
+        "race line's QSS profile, lowered beside the line (faster, but still leaves the track at a few corners).",
+    )
 
     @field_validator("replan_hz")
     @classmethod

@@ -31,7 +31,8 @@ class DriveInputs:
     (Frenet s_m, n_m, radius_m), the 2DI planner's approximation (None: the paper's), replanning
     rate (Hz), optional stop after max_time_s (s) or distance_m (m), and road friction mu: one
     coefficient for the plant's tires and the planner (the 2DI scales its approximation, braking and
-    speed bound to it, the kinematic planner its friction ellipse; issue 10 item 4)."""
+    speed bound to it, the kinematic planner its friction ellipse; issue 10 item 4); viability: where
+    the planners' speed bound comes from, "centreline" or "raceline" (``core.planners.viability``)."""
 
     track: Track
     planner: str = "2di"
@@ -43,6 +44,7 @@ class DriveInputs:
     max_time_s: float | None = None
     distance_m: float | None = None
     mu: float = 1.0
+    viability: str = "centreline"
 
 
 def drive(
@@ -64,7 +66,7 @@ def drive(
         max_time_s=inputs.max_time_s,
         distance_m=inputs.distance_m,
         mu=inputs.mu,
-        planner_options={"mu": inputs.mu},
+        planner_options={"mu": inputs.mu, "viability": inputs.viability},
         progress=lambda f: ctx.progress(lo + (hi - lo) * float(f)),
         cancel=ctx.cancelled,
     )

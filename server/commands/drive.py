@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from .options import MU_HELP, TIRE_HELP, VEHICLE_HELP
+from .options import MU_HELP, TIRE_HELP, VEHICLE_HELP, VIABILITY_HELP
 from .progress import progress_bar
 
 PAPER_TABLE_I = {
@@ -25,6 +25,15 @@ def _check_planner(planner: str) -> str:
     if planner not in PLANNER_NAMES:
         raise ParameterError("planner", f"must be one of {', '.join(PLANNER_NAMES)}, got {planner!r}")
     return planner
+
+
+def _check_viability(viability: str) -> str:
+    from nearlimits.core import ParameterError
+    from nearlimits.core.planners.viability import VIABILITY_SOURCES
+
+    if viability not in VIABILITY_SOURCES:
+        raise ParameterError("viability", f"must be one of {', '.join(VIABILITY_SOURCES)}, got {viability!r}")
+    return viability
 
 
 def _check_laps(laps: int) -> int:
@@ -45,6 +54,7 @@ def run_compare(
     approximation=None,
     progress_enabled: bool | None = None,
     mu: float = 1.0,
+    viability: str = "centreline",
 ) -> dict:
     """Both planners, without and with obstacles (the compare service, as the API's compare job
     runs it) on a road of friction ``mu`` (plant and planners): Table I (table1.md, table1.json),
@@ -67,6 +77,7 @@ def run_compare(
             approximation=approximation,
             distance_m=segment_m,
             mu=mu,
+            viability=viability,
         )
         with progress_bar(f"both planners, {'obstacles' if with_obstacles else 'clear'}", enabled) as bar:
             result = compare(inputs, WorkContext(on_progress=bar))
@@ -133,6 +144,7 @@ def register(app: typer.Typer) -> None:
         segment_m: float | None = typer.Option(None, help="Drive this distance (m) instead of whole laps."),
         replan_hz: float = typer.Option(10.0, help="Replanning rate, Hz (its period is the deadline)."),
         mu: float = typer.Option(1.0, help=MU_HELP),
+        viability: str = typer.Option("centreline", help=VIABILITY_HELP),
         quiet: bool = typer.Option(False, help="No progress bar."),
     ) -> None:
         """Drive the 9-DoF car round a circuit with an MPC planner; write metrics and a replay log."""
@@ -148,7 +160,9 @@ def register(app: typer.Typer) -> None:
         obs = load_obstacles(obstacles) if obstacles is not None else ()
         approx = load_approximation(approximation) if approximation is not None else None
         replay_path = replay if replay is not None else out.with_name(out.stem + ".replay.json")
-        inputs = DriveInputs(trk, planner, car, laps, obs, approx, replan_hz, distance_m=segment_m, mu=mu)
+        _check_viability(viability)
+        inputs = DriveInputs(trk, planner, car, laps, obs, approx, replan_hz, distance_m=segment_m, mu=mu,
+                             viability=viability)
         with progress_bar(f"{planner} on {trk.name}", not quiet and sys.stderr.isatty()) as bar:
             res = run_drive(inputs, WorkContext(on_progress=bar))
         write_json(replay_path, res["replay"])
@@ -183,6 +197,7 @@ def register(app: typer.Typer) -> None:
         vehicle: str | None = typer.Option(None, help=VEHICLE_HELP),
         tire: Path | None = typer.Option(None, help=TIRE_HELP),
         mu: float = typer.Option(1.0, help=MU_HELP),
+        viability: str = typer.Option("centreline", help=VIABILITY_HELP),
         quiet: bool = typer.Option(False, help="No progress bars."),
     ) -> None:
         """Both planners with and without obstacles: the paper's Table I and Figs. 8-9."""
@@ -190,6 +205,7 @@ def register(app: typer.Typer) -> None:
         from nearlimits.storage import load_approximation, load_obstacles, load_track, load_vehicle
 
         _check_laps(laps)
+        _check_viability(viability)
         if segment_m is not None and not (math.isfinite(segment_m) and segment_m >= 50.0):
             raise ParameterError("segment-m", f"must be at least 50 m, got {segment_m}")
         car = load_vehicle(vehicle, tire)
@@ -206,6 +222,7 @@ def register(app: typer.Typer) -> None:
             approximation=approx,
             progress_enabled=False if quiet else None,
             mu=mu,
+            viability=viability,
         )
         for r in result["rows"]:
             m = r["metrics"]

@@ -6,6 +6,10 @@ VEHICLE_HELP = (
     "parameter set (.yaml) (default: berline)."
 )
 TIRE_HELP = "Pacejka property file (.tir, MF 5.2/6.1/6.2): the car's four tires replaced by this one."
+VIABILITY_HELP = (
+    "The planners' speed bound: centreline (the friction-ellipse profile of the centreline, the default) or "
+    "raceline (the minimum-curvature line's QSS profile, lowered beside the line: faster laps, a few excursions)."
+)
 MU_HELP = (
     "Road friction coefficient, 0.05 to 1.5: the plant's tires and the planner (the 2DI's approximation, "
     "braking and speed bound, the kinematic planner's friction ellipse) alike."

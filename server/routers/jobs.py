@@ -46,6 +46,7 @@ async def _inputs(runtime: Runtime, req: schemas.CompareRequest, planner: str = 
         max_time_s=req.max_time_s,
         distance_m=req.distance_m,
         mu=req.mu,
+        viability=req.viability,
     )
 
 
