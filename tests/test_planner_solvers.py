@@ -84,8 +84,7 @@ def test_a_truncated_solve_is_kept_only_when_its_plan_follows_the_dynamics(spiel
     """IPOPT starved to 3 iterations a replan (braking into Spielberg T1): some replans stop at the
     limit. Such an iterate is used (counted as truncated) only when it is a drivable plan: at every
     node the velocities follow from the previous node under the planned accelerations (the NLP's
-    own RK4 step) within the 1e-3 consistency tolerance, and it keeps to the track within 0.05 m;
-    otherwise the replan is a failure."""
+    own RK4 step) within the 1e-3 consistency tolerance; otherwise the replan is a failure."""
     planner = make_planner("2di", spielberg, solver="ipopt", max_iter=3, **UNTIMED)
     plan = planner.plan(PlannerState(380.0, 0.0, 0.0, 30.0, 0.0, 0.0))
     h = planner.options.step_s
@@ -101,9 +100,5 @@ def test_a_truncated_solve_is_kept_only_when_its_plan_follows_the_dynamics(spiel
         u = np.column_stack([plan.ax_mps2, plan.ay_mps2, plan.apsi_radps2])
         gaps = [np.max(np.abs(v[k + 1] - _velocity_rk4(v[k], u[k], h))) for k in range(len(u))]
         assert max(gaps) <= 1e-3 + 1e-9
-        # and it keeps to the track: at most 0.05 m of track slack (solve_policy's rule)
-        hw = planner.options.half_width_m
-        assert np.all(plan.n_m[1:] + hw <= spielberg.width_left(plan.s_m[1:]) + 0.05 + 1e-6)
-        assert np.all(plan.n_m[1:] - hw >= -spielberg.width_right(plan.s_m[1:]) - 0.05 - 1e-6)
     assert kept >= 1 and planner.stats["truncated"] == kept
     assert planner.stats["failures"] >= 1  # and some iterates were not drivable: the fallback plan

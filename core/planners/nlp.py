@@ -86,8 +86,6 @@ class StagedNLP:
     """Indices of stage k's copy of the previous control u_{k-1}, k = 0..N-1."""
     g_rate0: tuple[int, int] | None
     """(first row, count) of stage 0's control-rate constraints, or None."""
-    ie: np.ndarray
-    """Indices of the track slacks e_k (m beyond an edge, the soft state bounds included), k = 0..N."""
     solver_warm: ca.Function
     solver_cold: ca.Function
     solver_relin: ca.Function
@@ -239,13 +237,13 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
     ulb, uub = model.control_bounds()
     pen = o.track_penalty
     J = -(X[N][0] - X[0][0]) / (model.progress_scale_mps * o.horizon_s)
-    ix, iu, iup, islack = [], [], [], []
+    ix, iu, iup = [], [], []
     for k in range(N + 1):
         lay.var(X[k], xlb, xub, ix)
         if k < N:
             lay.var(UP[k], ulb, uub, iup)
             lay.var(U[k], ulb, uub, iu)
-        lay.var(ca.vertcat(E[k], EO[k], EV[k]), [0.0] * 3, [ca.inf] * 3, islack)
+        lay.var(ca.vertcat(E[k], EO[k], EV[k]), [0.0] * 3, [ca.inf] * 3)
         J += pen * (E[k] + E[k] ** 2) + pen * (EO[k] + EO[k] ** 2) + VIABILITY_WEIGHT * pen * (EV[k] + EV[k] ** 2)
         x_next = rk4(f, X[k], U[k], k, h) if k < N else None
         if k < N:  # gap-closing rows first
@@ -277,7 +275,7 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
         sizes=(int(wv.numel()), int(gv.numel()), int(pv.numel())),
         lbw=_frozen(lay.lbw), ubw=_frozen(lay.ubw), lbg=_frozen(lay.lbg), ubg=_frozen(lay.ubg),
         ix=tuple(_frozen(i) for i in ix), iu=tuple(_frozen(i) for i in iu), iup=tuple(_frozen(i) for i in iup),
-        g_rate0=g_rate0, ie=_frozen(np.array([i[0] for i in islack])), solver_warm=solvers[0],
+        g_rate0=g_rate0, solver_warm=solvers[0],
         solver_cold=solvers[1], solver_relin=solvers[2], solver_rescue=solvers[3], compiled=compiled,
         build_time_s=time.perf_counter() - t0,
     )

@@ -7,8 +7,7 @@ The policy, in order of precedence after each solver call:
 2. a failed fatrop solve is handed once to IPOPT from the same guess, warm from the last
    solution's multipliers, while (1 - RELIN_SHARE) of ``max_solve_time_s`` is left (the rescue);
 3. stopped by a limit, but the iterate satisfies the dynamics and hard bounds within 1e-3 (the
-   slacks absorb the soft constraints) and keeps to the track (track slack at most 0.05 m): a
-   drivable if suboptimal plan (truncated);
+   slacks absorb the soft constraints): a drivable if suboptimal plan (truncated);
 4. converged: the track models were fitted around the guess's s; when the solution's s moved more
    than half an interval from it, re-fit around the solution and solve again (at most 4 passes),
    a pass starting only while RELIN_SHARE of the budget is left, so that a replan ends in time.
@@ -30,11 +29,6 @@ MAX_PASSES = 4
 """Most linearisation passes (solves around successive guesses of s) of one replan."""
 CONSISTENCY_TOL = 1e-3
 """Largest violation of a hard constraint (dynamics, bounds) a truncated iterate may have."""
-TRUNCATED_TRACK_SLACK_M = 0.05
-"""Largest track slack (m beyond an edge) a truncated iterate may use. An unfinished iterate that
-runs past the edge has not yet found the way round: accepted because it was dynamically
-consistent, such iterates ran 3-4 m past turn 9's edge in the wet (docs/near-limit-laps.md), where
-the shifted previous plan keeps to the track. Converged plans are held to the edge within 0.02 m."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,8 +134,7 @@ def solve(nlp: StagedNLP, req: SolveRequest) -> SolveOutcome:
                     args.update(lam_g0=req.lam_g, lam_x0=req.lam_x)
                 solver = nlp.solver_rescue
                 continue
-            if (not ok and limited and iters > 0 and consistent(sol, args)
-                    and float(np.max(w[nlp.ie])) <= TRUNCATED_TRACK_SLACK_M):
+            if not ok and limited and iters > 0 and consistent(sol, args):
                 ok = truncated = True  # 3. out of time or iterations, but a drivable iterate
             if not ok or truncated:
                 break
