@@ -10,11 +10,14 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from nearlimits.core import ParameterError, TireParams, VehicleParams, preset
 from nearlimits.core.approximation import ConvexApproximation
-from nearlimits.core.planners import Obstacle
-from nearlimits.core.track import Track, parse_tum_csv
+
+if TYPE_CHECKING:  # imported where used: core.track and core.planners load scipy and CasADi (docs/architecture.md)
+    from nearlimits.core.planners import Obstacle
+    from nearlimits.core.track import Track
 
 from .commonroad import read_commonroad
 from .files import data_path, read_json, read_text, write_json
@@ -102,6 +105,8 @@ def load_approximation(path: str | os.PathLike) -> ConvexApproximation:
 
 def read_track_file(path: str | os.PathLike, name: str | None = None) -> Track:
     """A circuit from a TUM racetrack-database CSV file (x_m, y_m, w_tr_right_m, w_tr_left_m)."""
+    from nearlimits.core.track import parse_tum_csv
+
     p = Path(path)
     return parse_tum_csv(read_text(p, "track"), name=name or p.stem)
 
@@ -110,6 +115,8 @@ _OBSTACLE_BOUNDS = (("s_m", -1e6, 1e6), ("n_m", -100.0, 100.0), ("radius_m", 0.0
 
 
 def _obstacle(item, where: str) -> Obstacle:
+    from nearlimits.core.planners import Obstacle
+
     required = {"s_m", "n_m", "radius_m"}
     if not isinstance(item, dict) or set(item) - required - {"name"} or not required <= set(item):
         raise ParameterError(where, 'must be an object {"s_m", "n_m", "radius_m"} (m) with an optional "name"')
@@ -144,5 +151,7 @@ def default_obstacles(track: Track, count: int = 3) -> tuple[Obstacle, ...]:
     p = data_path("obstacles", f"{track.name.lower()}-obstacles.json")
     if p.exists():
         return load_obstacles(p)
+    from nearlimits.core.planners import Obstacle
+
     length = track.length_m
     return tuple(Obstacle(300.0 + i * (length - 300.0) / count, 0.0, 1.0) for i in range(count))

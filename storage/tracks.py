@@ -24,9 +24,12 @@ import uuid
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from nearlimits.core import NearLimitsError, ParameterError
-from nearlimits.core.track import Track, parse_tum_csv
+
+if TYPE_CHECKING:  # parse_tum_csv is imported where used: core.track loads scipy (docs/architecture.md)
+    from nearlimits.core.track import Track
 
 from .files import data_path, write_json, write_text
 from .formats import DEFAULT_TRACK, read_track_file
@@ -170,6 +173,8 @@ class TrackStore:
             if key in self._parsed:
                 self._parsed.move_to_end(key)
                 return self._parsed[key]
+        from nearlimits.core.track import parse_tum_csv
+
         track = parse_tum_csv(data.decode("utf-8"), name=name)
         self._remember(key, track)
         return track
@@ -232,6 +237,8 @@ class TrackStore:
                 "delete some first (DELETE /api/tracks/{id})"
             )
         self.check_extent(text)
+        from nearlimits.core.track import parse_tum_csv
+
         track = parse_tum_csv(text, name=name)
         if len(track.x_m) > self.max_points:
             raise ParameterError(
