@@ -1,6 +1,7 @@
 """`nearlimits simulate`: the JSON it writes and the one-line errors for bad arguments."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -17,12 +18,44 @@ def simulate(*args):
     return subprocess.run(CLI + ["simulate", *args], capture_output=True, text=True, timeout=300)
 
 
-def test_simulate_writes_the_trajectory(tmp_path):
-    out = tmp_path / "run.json"
-    proc = simulate(
-        "--vx", "20", "--tf", "-1500", "--tr", "-1500", "--steer", "3", "--duration", "0.5", "--out", str(out)
-    )
-    assert proc.returncode == 0, proc.stderr
+# One manoeuvre, three processes (a few seconds each: JAX start and compile): the first and second
+# on one cache folder, the third with the cache off. The second also reports which of scipy and
+# CasADi it loaded: simulate needs neither (docs/architecture.md, lazy imports).
+MANOEUVRE = ["--vx", "20", "--tf", "-1500", "--tr", "-1500", "--steer", "5", "--duration", "0.5"]
+CLI_REPORTING_MODULES = [
+    sys.executable,
+    "-c",
+    "import atexit, sys; atexit.register(lambda: print('loaded:', *sorted({m.split('.')[0] for m in sys.modules}"
+    " & {'scipy', 'casadi'}))); from nearlimits.server.cli import main; main()",
+]
+
+
+@pytest.fixture(scope="module")
+def three_runs(tmp_path_factory):
+    """Per run ("first", "second", "uncached"): its JSON file, stdout and the program files (name ->
+    mtime) in the cache folder after it."""
+    tmp = tmp_path_factory.mktemp("simulate")
+    cache = tmp / "cache"
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    runs = {}
+    for run, setting in (("first", str(cache)), ("second", str(cache)), ("uncached", "off")):
+        out = tmp / f"{run}.json"
+        proc = subprocess.run(
+            (CLI_REPORTING_MODULES if run == "second" else CLI) + ["simulate", *MANOEUVRE, "--out", str(out)],
+            env={**env, "NEARLIMITS_JAX_CACHE": setting},
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr
+        programs = cache / "nearlimits-programs"
+        files = {p.name: p.stat().st_mtime_ns for p in programs.iterdir()} if programs.is_dir() else {}
+        runs[run] = (out, proc.stdout, files)
+    return runs
+
+
+def test_simulate_writes_the_trajectory(three_runs):
+    out, _, _ = three_runs["first"]
     data = json.loads(out.read_text())
     for key in ("t", "X", "Y", "psi", "vx", "vy", "yaw_rate", "roll", "pitch"):
         assert len(data[key]) == 501
@@ -78,32 +111,15 @@ def test_tire_option_raises_the_saturated_cornering_limit(tmp_path):
     assert ay["book"] < 0.99 * GRAVITY_MPS2 and ay["adams"] < 1.0489 * GRAVITY_MPS2
 
 
-def test_second_process_runs_the_program_from_disk_with_the_same_result(tmp_path):
+def test_second_process_runs_the_program_from_disk_with_the_same_result(three_runs):
     """The first process writes the compiled rollout into the cache folder; the second runs it from
-    there (writing nothing) and writes the same file byte for byte as a process with no cache at all
-    (the traced path)."""
-    import os
-
-    cache = tmp_path / "cache"
-    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
-    args = ["--vx", "20", "--tf", "-1500", "--tr", "-1500", "--steer", "5", "--duration", "0.5"]
-    outputs = {}
-    for run, setting in (("first", str(cache)), ("second", str(cache)), ("uncached", "off")):
-        outputs[run] = tmp_path / f"{run}.json"
-        proc = subprocess.run(
-            CLI + ["simulate", *args, "--out", str(outputs[run])],
-            env={**env, "NEARLIMITS_JAX_CACHE": setting},
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert proc.returncode == 0, proc.stderr
-        if run == "first":
-            programs = {p.name: p.stat().st_mtime_ns for p in (cache / "nearlimits-programs").iterdir()}
-            assert len(programs) == 1, "the first process wrote no program"
-        if run == "second":
-            after = {p.name: p.stat().st_mtime_ns for p in (cache / "nearlimits-programs").iterdir()}
-            assert after == programs, "the second process compiled and wrote the program again"
-    first, second, uncached = (outputs[k].read_bytes() for k in ("first", "second", "uncached"))
-    assert second == first and uncached == first
-    assert 14.5 < json.loads(first)["vx"][-1] < 16.8  # braking, as in test_simulate_writes_the_trajectory
+    there (writing nothing, loading neither scipy nor CasADi) and writes the same file byte for byte
+    as a process with no cache at all (the traced path)."""
+    (first, _, programs), (second, stdout, after), (uncached, _, _) = (
+        three_runs[k] for k in ("first", "second", "uncached")
+    )
+    assert len(programs) == 1, "the first process wrote no program"
+    assert after == programs, "the second process compiled and wrote the program again"
+    assert stdout.splitlines()[-1] == "loaded:", "simulate imported scipy or CasADi"
+    assert second.read_bytes() == first.read_bytes() and uncached.read_bytes() == first.read_bytes()
+    assert 14.5 < json.loads(first.read_text())["vx"][-1] < 16.8  # braking, as in test_simulate_writes_the_trajectory
