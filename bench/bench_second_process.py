@@ -6,8 +6,9 @@ Each repeat empties the cache folder, runs the command once (the first process: 
 writes JAX's persistent cache and the program file of core/program_cache.py), then once more on
 the same folder (the second process). ``import nearlimits.core`` alone is timed too, as the floor
 under any second process. ``--also-traced`` adds the same pair with the program files off (only
-JAX's persistent cache: how it was before core/program_cache.py). Prints a Markdown table; the
-kinds of run alternate, so a change of machine load hits all of them.
+JAX's persistent cache: how it was before core/program_cache.py). Prints a Markdown table and the
+first/second ratios of wall and of user CPU time (the latter less moved by other work on the
+machine); the kinds of run alternate, so a change of machine load hits all of them.
 """
 
 from __future__ import annotations
@@ -87,13 +88,14 @@ def main() -> None:
     for label, first, second in (("", "first", "second"), ("program files off: ", "tfirst", "tsecond")):
         if not runs[second]:
             continue
-        ratios = [f[0] / s[0] for f, s in zip(runs[first], runs[second], strict=True)]
-        a, b = (statistics.median(r[0] for r in runs[k]) for k in (first, second))
-        print(
-            f"{label}wall ratio first/second: median {a / b:.2f}x (per pair: "
-            + ", ".join(f"{r:.2f}x" for r in ratios)
-            + ")"
-        )
+        for i, what in ((0, "wall"), (1, "user CPU")):
+            ratios = [f[i] / s[i] for f, s in zip(runs[first], runs[second], strict=True)]
+            a, b = (statistics.median(r[i] for r in runs[k]) for k in (first, second))
+            print(
+                f"{label}{what} ratio first/second: median {a / b:.2f}x (per pair: "
+                + ", ".join(f"{r:.2f}x" for r in ratios)
+                + ")"
+            )
 
 
 if __name__ == "__main__":
