@@ -9,4 +9,5 @@ PY=${PYTHON:-python3}
 if [ -x scripts/install-browser.sh ]; then bash scripts/install-browser.sh; fi
 # The linter first (settings in pyproject.toml): a lint error fails the run before the tests start.
 .venv/bin/ruff check .
-exec .venv/bin/python -m pytest -n 2 -q "$@"
+# Two workers; --dist loadgroup keeps each file that shares a module fixture on one worker (tests/conftest.py).
+exec .venv/bin/python -m pytest -n 2 --dist loadgroup -q "$@"
