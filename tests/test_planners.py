@@ -25,6 +25,10 @@ from nearlimits.storage import load_track
 APPROX = paper_approximation()
 UNTIMED = {"max_solve_time_s": 30.0}
 """Planners here get no real-time budget: what a plan is must not depend on the load of a shared CPU."""
+CAR = berline()
+"""Every 2DI here is built for the berline's footprint, as the closed-loop drives build it: one NLP
+(and one with obstacle slots) for the whole suite to compile, instead of a second pair for the
+vehicle-less default (its 2-corner footprint is still built and solved in test_planner_solvers)."""
 
 
 def circle_track(radius: float, width: float = 5.0):
@@ -62,7 +66,7 @@ def test_2di_cannot_corner_faster_than_its_envelope(v0):
     the ellipse (largest semi-axis 9.4 m/s^2)."""
     R = 60.0
     track = circle_track(R)
-    planner = DoubleIntegratorPlanner(track, **UNTIMED)
+    planner = DoubleIntegratorPlanner(track, vehicle=CAR, **UNTIMED)
     plan = planner.plan(PlannerState(10.0, 0.0, 0.0, v0, 0.0, v0 / R))
     assert plan.success, plan.status
     acc = ground_acceleration(track, plan)
@@ -83,7 +87,8 @@ def test_2di_cannot_corner_faster_than_its_envelope(v0):
 
 def test_2di_lateral_velocity_stays_within_the_controllability_bound():
     track = circle_track(80.0)
-    plan = DoubleIntegratorPlanner(track, **UNTIMED).plan(PlannerState(0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / 80.0))
+    planner = DoubleIntegratorPlanner(track, vehicle=CAR, **UNTIMED)
+    plan = planner.plan(PlannerState(0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / 80.0))
     assert plan.success
     assert np.all(np.abs(plan.vy_mps[2:]) <= 0.2 * plan.vx_mps[2:] + 1e-3)
 
@@ -131,7 +136,7 @@ def test_kinematic_brakes_less_while_it_turns(spielberg):
 
 def test_a_failed_fatrop_solve_is_rescued_by_ipopt(spielberg):
     """fatrop starved of iterations: IPOPT, from the same guess, still returns a converged plan."""
-    planner = make_planner("2di", spielberg, fatrop_max_iter=2, **UNTIMED)
+    planner = make_planner("2di", spielberg, CAR, fatrop_max_iter=2, **UNTIMED)
     plan = planner.plan(PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0))
     assert planner.options.solver == "fatrop"
     assert plan.success and planner.stats["rescued"] == 1 and planner.stats["failures"] == 0
@@ -175,11 +180,11 @@ def test_obstacle_on_the_centreline_is_avoided(spielberg, name):
 
 
 def test_solver_failure_returns_the_shifted_plan_and_is_counted(spielberg):
-    good = make_planner("2di", spielberg, **UNTIMED)
+    good = make_planner("2di", spielberg, CAR, **UNTIMED)
     state = PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0)
     first = good.plan(state)
     assert first.success
-    starved = make_planner("2di", spielberg, max_iter=0, fatrop_max_iter=0, **UNTIMED)
+    starved = make_planner("2di", spielberg, CAR, max_iter=0, fatrop_max_iter=0, **UNTIMED)
     failed = starved.plan(state)  # no previous plan: the constant-speed guess, flagged
     assert not failed.success and starved.n_failures == 1
     assert np.all(np.isfinite(failed.s_m)) and failed.s_m[0] == pytest.approx(state.s_m)
@@ -194,8 +199,8 @@ def test_solver_failure_returns_the_shifted_plan_and_is_counted(spielberg):
 
 def test_warm_start_needs_fewer_iterations(spielberg):
     """Iteration counts (not time) over a few replans: shifted warm start against cold starts."""
-    warm = make_planner("2di", spielberg, **UNTIMED)
-    cold = make_planner("2di", spielberg, **UNTIMED)
+    warm = make_planner("2di", spielberg, CAR, **UNTIMED)
+    cold = make_planner("2di", spielberg, CAR, **UNTIMED)
     state = PlannerState(500.0, 0.0, 0.0, 30.0, 0.0, 0.0)
     plan = warm.plan(state)
     warm_iters, cold_iters = 0, 0
@@ -211,7 +216,7 @@ def test_warm_start_needs_fewer_iterations(spielberg):
 
 
 def test_second_lap_s_is_continuous(spielberg):
-    planner = make_planner("2di", spielberg, **UNTIMED)
+    planner = make_planner("2di", spielberg, CAR, **UNTIMED)
     L = spielberg.length_m
     a = planner.plan(PlannerState(200.0, 0.0, 0.0, 25.0, 0.0, 0.0))
     planner.reset()
@@ -229,7 +234,7 @@ def test_make_planner_rejects_unknown_names(spielberg):
 
 def test_obstacle_across_the_start_line_is_seen(spielberg):
     """An obstacle just after s = 0 is ahead of a car just before the line (periodic s)."""
-    planner = make_planner("2di", spielberg, **UNTIMED)
+    planner = make_planner("2di", spielberg, CAR, **UNTIMED)
     L = spielberg.length_m
     ob = Obstacle(s_m=25.0, n_m=0.0, radius_m=1.0)
     plan = planner.plan(PlannerState(L - 20.0, 0.0, 0.0, 15.0, 0.0, 0.0), (ob,))
