@@ -1,6 +1,6 @@
 """Vehicle and tire files through the API: upload, list, use for an envelope, bad files, delete.
 
-One module app on a temporary data folder; two 256-sample envelopes (the berline, and the berline
+One module app on a temporary data folder; three 2000-sample envelopes (the berline, and the berline
 on CommonRoad's tire, uploaded as a .tir): about 20 s on 2 shared cores.
 """
 
@@ -76,8 +76,13 @@ def test_uploaded_vehicles_are_listed_beside_the_presets(client, uploaded):
     assert d["params"]["mass_kg"] == berline().mass_kg
 
 
+ENVELOPE_SAMPLES = 2000
+"""test_tir's cloud size at the same 20 m/s: the book and the CommonRoad tire's sampler programs
+(one per tire structure and batch of 2048) are compiled once for both files, not twice more for 256."""
+
+
 def _max_abs_ay(client, vehicle) -> float:
-    body = {"vx": 20.0, "samples": 256, "seed": 0, "vehicle": vehicle, "include_points": True}
+    body = {"vx": 20.0, "samples": ENVELOPE_SAMPLES, "seed": 0, "vehicle": vehicle, "include_points": True}
     r = client.post("/api/envelope", json=body)
     assert r.status_code == 200, r.text
     return float(np.abs(np.asarray(r.json()["accelerations"])[:, 1]).max())
@@ -91,7 +96,7 @@ def test_the_uploaded_grippier_tire_widens_the_envelope(client, uploaded):
     assert _max_abs_ay(client, params) == ay_adams  # the same car sent inline
     # Same controls (seed 0), a tire with mu_y 1.05 at every load against the book's 0.99 - 0.145 dfz
     # (0.96 at the berline's front load): a larger lateral envelope (docs/vehicles.md: +17 % at 10^4).
-    print(f"max |a_Y| at 20 m/s, 256 samples: book tire {ay_book:.3f}, CommonRoad tire {ay_adams:.3f} m/s^2")
+    print(f"max |a_Y| at 20 m/s, {ENVELOPE_SAMPLES} samples: book {ay_book:.3f}, CommonRoad {ay_adams:.3f} m/s^2")
     assert ay_adams > 1.08 * ay_book
 
 
