@@ -86,7 +86,13 @@ def _hand_braking_decel(mu, v_mid):
 
 
 def test_straight_braking_matches_hand_calculation():
-    traj = run(20.0, (CAR.torque_front_min_nm, CAR.torque_rear_min_nm, 0.0), seconds=1.5)
+    # 1.5 s as a 1 s rollout continued from its last state: the same steps as one 1.5 s rollout, in
+    # the 1000-step program the other 1 s runs here compile anyway (a 1500-step one is a compile more)
+    u = (CAR.torque_front_min_nm, CAR.torque_rear_min_nm, 0.0)
+    first = run(20.0, u, seconds=1.0)
+    more = np.asarray(rollout(CAR, jnp.asarray(first[-1]), jnp.asarray(u, jnp.float64), 1.0, 1000, DT))
+    traj = np.concatenate([first, more[1:501]])
+    assert traj.shape[0] == 1501
     measured = -mean_accel(traj, 0.5, 1.5)
     v_mid = traj[1000, IVX]
     expected = _hand_braking_decel(1.0, v_mid)

@@ -93,7 +93,10 @@ def test_batched_vmapped_and_single_state_steps_agree():
     # Adaptive sub-steps: each state of a batch keeps its own count (a slow and a fast one).
     mixed = jnp.stack([model.initial_state(VEHICLE, 1.0, 0.0, jnp.float64), state0])
     adaptive = model.step(VEHICLE, mixed, controls[:2], 1.0, DT, None)
-    one_by_one = np.stack([np.asarray(model.step(VEHICLE, mixed[i], controls[i], 1.0, DT, None)) for i in range(2)])
+    # One state at a time through one jitted single-state step: called eagerly, each call would
+    # retrace it and compile its sub-step while-loop again (5-10 s a call on 2 shared cores).
+    single_adaptive = jax.jit(lambda s, u: model.step(VEHICLE, s, u, 1.0, DT, None))
+    one_by_one = np.stack([np.asarray(single_adaptive(mixed[i], controls[i])) for i in range(2)])
     np.testing.assert_allclose(np.asarray(adaptive), one_by_one, rtol=0, atol=1e-12)
 
 
