@@ -12,6 +12,9 @@ from fastapi.testclient import TestClient
 from nearlimits.core import preset
 from nearlimits.core.envelope import sampling_substeps
 
+_SLOW_DONE = []
+"""Set by _slow_sampler when it runs to its end (it must not: the cap stops it)."""
+
 
 def _slow_sampler(vehicle, vx_mps, progress=None, **kw):
     """Reports progress every 10 ms for 30 s unless stopped (cancellation reaches it)."""
@@ -19,6 +22,7 @@ def _slow_sampler(vehicle, vx_mps, progress=None, **kw):
         time.sleep(0.01)
         if progress is not None:
             progress(k / 3000)
+    _SLOW_DONE.append(True)
     return fake_sampler(vehicle, vx_mps, **kw)
 
 
@@ -62,14 +66,20 @@ def test_an_envelope_estimated_beyond_the_cap_is_refused_up_front_and_runs_as_a_
     body = {"vx": 0.5, "samples": 20_000, "precision": "float64", "include_points": False}
     vehicle = preset("berline")
     assert sampling_substeps(vehicle, 0.5, 0.1, 1e-3) >= 4  # slow conditions need more sub-steps
-    with TestClient(make_app(tmp_path, functions={"sampler": fake_sampler}, request_timeout_s=5.0)) as c:
-        t0 = time.perf_counter()
+    calls = []
+
+    def counting_sampler(*args, **kw):
+        calls.append(kw.get("n_samples"))
+        return fake_sampler(*args, **kw)
+
+    with TestClient(make_app(tmp_path, functions={"sampler": counting_sampler}, request_timeout_s=5.0)) as c:
         r = c.post("/api/envelope", json=body)
-        assert r.status_code == 413 and time.perf_counter() - t0 < 1.0
+        assert r.status_code == 413 and calls == []  # refused before any sampling started
         msg = field_errors(r)["samples"]
         assert "5 s cap per request (NEARLIMITS_REQUEST_TIMEOUT_S)" in msg and "POST /api/jobs/envelope" in msg
         # The same cloud at 20 m/s (one sub-step) fits the cap; smaller requests are not refused.
         assert c.post("/api/envelope", json={**body, "vx": 20.0, "samples": 2_000}).status_code == 200
+        assert calls == [2_000]  # (the counter sees the sampler when it does run)
         job = c.post("/api/jobs/envelope", json=body)
         assert job.status_code == 202
         for _ in range(200):
@@ -83,9 +93,8 @@ def test_an_envelope_estimated_beyond_the_cap_is_refused_up_front_and_runs_as_a_
 def test_a_request_past_the_wall_time_cap_answers_408(tmp_path):
     app = make_app(tmp_path, functions={"sampler": _slow_sampler}, request_timeout_s=0.5)
     with TestClient(app) as c:
-        t0 = time.perf_counter()
         r = c.post("/api/envelope", json={"vx": 20.0, "samples": 100})
-        assert r.status_code == 408 and time.perf_counter() - t0 < 3.0
+        assert r.status_code == 408 and not _SLOW_DONE  # answered at the cap, not after the 30 s of work
         assert "0.5 s cap per request (NEARLIMITS_REQUEST_TIMEOUT_S)" in field_errors(r)[None]
         for _ in range(200):
             if c.get("/api/health").json()["active_requests"] == 0:
