@@ -13,6 +13,7 @@ caller builds the solver from the symbolic NLP.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -80,20 +81,51 @@ def generated_source(solver: ca.Function) -> str:
     return gen.dump()
 
 
+def library_path(solver: ca.Function) -> Path:
+    """Where the shared library of ``solver``'s NLP is (or will be) cached: named by a hash of the
+    generated C, the CasADi version and the compile flags."""
+    return _path_for(generated_source(solver).encode())
+
+
+def _path_for(source: bytes) -> Path:
+    digest = hashlib.sha256(source + ca.__version__.encode() + " ".join(COMPILE_FLAGS).encode()).hexdigest()[:20]
+    return cache_dir() / f"nlp-{digest}.so"
+
+
+@contextlib.contextmanager
+def _across_processes(lock_path: Path):
+    """Hold an exclusive lock on ``lock_path`` (flock) while the block runs, so that two processes
+    (the test workers, a server and a CLI) needing the same NLP compile it once: the second waits
+    and then finds the library. Where flock is missing (not POSIX) there is no lock, only the
+    atomic rename."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with open(lock_path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def _shared_library(solver: ca.Function) -> Path:
     global compiles
     source = generated_source(solver).encode()
-    digest = hashlib.sha256(source + ca.__version__.encode() + " ".join(COMPILE_FLAGS).encode()).hexdigest()[:20]
-    target = cache_dir() / f"nlp-{digest}.so"
+    target = _path_for(source)
     if target.exists():
         return target
-    with _lock:  # one compile at a time per process (2 cores; a second request waits for the first)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    # one compile at a time per process (2 cores; a second request waits for the first), and one
+    # per library across processes
+    with _lock, _across_processes(target.with_suffix(".lock")):
         if target.exists():
             return target
         cc = compiler()
         if cc is None:
             raise RuntimeError("no C compiler")
-        target.parent.mkdir(parents=True, exist_ok=True)
         log.info("nearlimits: compiling a planner NLP (%d kB of C, once; cached in %s)",
                  len(source) // 1024, target.parent)
         with tempfile.TemporaryDirectory(prefix="nearlimits-cg-") as tmp:
