@@ -13,12 +13,12 @@ from fastapi.responses import Response
 
 from nearlimits.core import NearLimitsError, TireParams
 from nearlimits.core.tire import peak_lateral_force_n, peak_longitudinal_force_n
-from nearlimits.storage.vehicles import TIRE_ID_PATTERN, Entry, StoreFull, VehicleStore
+from nearlimits.storage.vehicles import TIRE_ID_PATTERN, Entry, VehicleStore
 
 from .. import schemas
 from ..deps import RuntimeDep
 from ..errors import ApiError
-from .vehicles import client_filename, read_upload
+from ..uploads import client_filename, read_upload, store_upload
 
 router = APIRouter(prefix="/api/tires", tags=["tires"])
 
@@ -81,10 +81,7 @@ async def upload_tire(
 ) -> schemas.TireDetail:
     data = await read_upload(file, runtime.limits.max_upload_bytes)
     filename = client_filename(file, "tire.tir")
-    try:
-        entry, tire = await run_in_threadpool(runtime.vehicles.add_tire, data, filename, name or None)
-    except StoreFull as exc:
-        raise ApiError(507, "file", str(exc)) from None
+    entry, tire = await store_upload(runtime.vehicles.add_tire, data, filename, name or None)
     return _detail(entry, tire)
 
 

@@ -10,11 +10,10 @@ from fastapi import APIRouter, File, Form, Path, UploadFile
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
-from nearlimits.storage.vehicles import StoreFull
-
 from .. import schemas
 from ..deps import RuntimeDep
 from ..errors import ApiError
+from ..uploads import read_upload, store_upload
 
 router = APIRouter(prefix="/api/tracks", tags=["tracks"])
 
@@ -81,20 +80,14 @@ async def upload_track(
     file: UploadFile = File(..., description="CSV text, UTF-8; the server picks the stored file name"),
     name: str | None = Form(None, max_length=64, description="Display name (default: the uploaded file's stem)"),
 ) -> schemas.TrackDetail:
-    limit = runtime.limits.max_upload_bytes
-    data = await file.read(limit + 1)
-    if len(data) > limit:
-        raise ApiError(413, "file", f"must be at most {limit} bytes (NEARLIMITS_MAX_UPLOAD_BYTES)")
+    data = await read_upload(file, runtime.limits.max_upload_bytes)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise ApiError(422, "file", "must be UTF-8 text (a TUM CSV: x_m,y_m,w_tr_right_m,w_tr_left_m)") from None
     stem = (file.filename or "track").replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
     display = _PRINTABLE.sub("", (name or stem)).strip()[:64] or "uploaded track"
-    try:
-        track_id, track = await run_in_threadpool(runtime.tracks.add, text, display)
-    except StoreFull as exc:  # as for vehicle uploads
-        raise ApiError(507, "file", str(exc)) from None
+    track_id, track = await store_upload(runtime.tracks.add, text, display)
     return _json(await run_in_threadpool(_detail, track_id, display, "uploaded", track), 201)
 
 

@@ -15,11 +15,12 @@ from fastapi.responses import Response
 
 from nearlimits.core import NearLimitsError, VehicleParams
 from nearlimits.services.inputs import resolve_vehicle
-from nearlimits.storage.vehicles import Entry, StoreFull, VehicleStore
+from nearlimits.storage.vehicles import Entry, VehicleStore
 
 from .. import schemas
 from ..deps import RuntimeDep
 from ..errors import ApiError
+from ..uploads import client_filename, read_upload, store_upload
 
 router = APIRouter(prefix="/api/vehicles", tags=["vehicles"])
 
@@ -54,19 +55,6 @@ def find_entry(store: VehicleStore, name: str) -> Entry:
         return store.find_vehicle(name)
     except NearLimitsError as exc:
         raise ApiError(404, "name", str(exc)) from None
-
-
-async def read_upload(file: UploadFile, limit: int) -> bytes:
-    """The uploaded file's bytes, or a 413 naming the bound (never more than ``limit`` + 1 read)."""
-    data = await file.read(limit + 1)
-    if len(data) > limit:
-        raise ApiError(413, "file", f"must be at most {limit} bytes (NEARLIMITS_MAX_UPLOAD_BYTES)")
-    return data
-
-
-def client_filename(file: UploadFile, default: str) -> str:
-    """The client's file name without folders (used for its ending and in messages, never as a path)."""
-    return (file.filename or default).replace("\\", "/").rsplit("/", 1)[-1][:128] or default
 
 
 @router.get("", response_model=list[schemas.VehicleListItem], summary="The presets and the uploaded vehicles")
@@ -104,10 +92,7 @@ async def upload_vehicle(
 ) -> schemas.VehicleFileDetail:
     data = await read_upload(file, runtime.limits.max_upload_bytes)
     filename = client_filename(file, "vehicle.json")
-    try:
-        entry, vehicle = await run_in_threadpool(runtime.vehicles.add_vehicle, data, filename, name or None)
-    except StoreFull as exc:
-        raise ApiError(507, "file", str(exc)) from None
+    entry, vehicle = await store_upload(runtime.vehicles.add_vehicle, data, filename, name or None)
     return _file_detail(entry, vehicle)
 
 
