@@ -14,7 +14,6 @@ draws both from one list.
 from __future__ import annotations
 
 import dataclasses
-import threading
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +29,7 @@ from nearlimits.storage.trajectory import format_race_trajectory, from_race_line
 
 from .inputs import jsonable
 from .jobs import Job, WorkContext
+from .registry import NamedRegistry
 
 if TYPE_CHECKING:  # the Runtime imports this module for its registry
     from .runtime import Runtime
@@ -145,7 +145,7 @@ class RaceLineEntry:
     job_id: str | None = None
 
 
-class RaceLineRegistry:
+class RaceLineRegistry(NamedRegistry[RaceLineEntry]):
     """Race lines and checked trajectories in arrival order (at most ``max_entries``, oldest
     dropped), with listeners called with each new entry (the viewer's panels).
 
@@ -155,37 +155,18 @@ class RaceLineRegistry:
     job that runs until cancelled, without a minute of IPOPT that no cancel interrupts."""
 
     def __init__(self, max_entries: int = 50, line_function: Callable = compute_line, check_function=None):
-        self.max_entries = int(max_entries)
+        super().__init__(max_entries)
         self.line_function = line_function
         self.check_function = check_function if check_function is not None else check_trajectory
-        self._entries: dict[str, RaceLineEntry] = {}
-        self._lock = threading.Lock()
-        self.listeners: list[Callable[[RaceLineEntry], None]] = []
 
     def add(self, name: str, kind: str, result: Mapping[str, Any], track: Any = None, job_id: str | None = None):
         """Keep ``result`` under ``name`` (a taken name gets ' (2)', ' (3)' ...) and tell the listeners."""
         if kind not in ENTRY_KINDS:
             raise ParameterError("kind", f"must be one of {', '.join(ENTRY_KINDS)}, got {kind!r}")
-        with self._lock:
-            unique, k = name, 2
-            while unique in self._entries:
-                unique, k = f"{name} ({k})", k + 1
-            entry = RaceLineEntry(unique, kind, result, track, job_id)
-            self._entries[unique] = entry
-            while len(self._entries) > self.max_entries:
-                self._entries.pop(next(iter(self._entries)))
-            listeners = list(self.listeners)
-        for listener in listeners:
-            listener(entry)
-        return entry
+        return self._keep(name, lambda unique: RaceLineEntry(unique, kind, result, track, job_id))
 
     def entries(self, kind: str | None = None) -> list[RaceLineEntry]:
-        with self._lock:
-            return [e for e in self._entries.values() if kind is None or e.kind == kind]
-
-    def get(self, name: str) -> RaceLineEntry | None:
-        with self._lock:
-            return self._entries.get(name)
+        return [e for e in super().entries() if kind is None or e.kind == kind]
 
     def for_job(self, job_id: str) -> RaceLineEntry | None:
         """The entry a job added (None: not finished, failed, or dropped)."""
