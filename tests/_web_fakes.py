@@ -1,4 +1,4 @@
-"""Stand-ins for the web tests: a cheap envelope sampler and a synthetic circle replay.
+"""Stand-ins for the web tests: a cheap envelope sampler, a synthetic circle replay, and a poll-until helper.
 
 The sampler is NOT physics: it maps uniformly sampled controls to a cloud of roughly the right
 shape and scale so the viewer can be exercised in milliseconds. The physics tests of the envelope
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 
@@ -93,3 +94,13 @@ class CircleTrack:
         self.right_edge = np.column_stack(
             [(radius_m + half_width_m) * np.sin(a), radius_m - (radius_m + half_width_m) * np.cos(a)]
         )
+
+
+def wait_until(predicate, timeout_s: float = 10.0) -> bool:
+    """Poll ``predicate`` every 20 ms until it is true (True) or ``timeout_s`` passed (False)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from _web_fakes import CircleTrack, circle_replay
+from _web_fakes import CircleTrack, circle_replay, wait_until
 
 from nearlimits.core import ParameterError
 from nearlimits.web import _scene
@@ -112,24 +112,6 @@ def test_track_surface_spans_the_edges():
     assert radius.min() == pytest.approx(R - 5.0) and radius.max() == pytest.approx(R + 5.0)
 
 
-@pytest.fixture(scope="module")
-def viser_server():
-    import viser
-
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield server
-    server.stop()
-
-
-def _wait(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def test_panel_plays_scrubs_and_shows_two_cars(viser_server):
     track = CircleTrack(R)
     store = ReplayStore(track_loader=lambda name: track)
@@ -139,19 +121,19 @@ def test_panel_plays_scrubs_and_shows_two_cars(viser_server):
     try:
         assert len(panel._replays) == 2 and len(panel.view.cars) == 2  # side by side by default
         t0 = panel._t
-        assert _wait(lambda: panel._t > t0 + 0.3)  # the clock runs at real time
+        assert wait_until(lambda: panel._t > t0 + 0.3)  # the clock runs at real time
         panel.play.value = False
         time.sleep(0.1)
         frozen = panel._t
         time.sleep(0.3)
         assert panel._t == frozen  # paused
         panel.time.value = 10.0  # scrub, as the slider would
-        assert _wait(lambda: abs(panel._t - 10.0) < 1e-9)
+        assert wait_until(lambda: abs(panel._t - 10.0) < 1e-9)
         x, y, psi, _ = store.get("kinematic").pose(10.0)
         assert tuple(panel.view.cars[1].position[:2]) == pytest.approx((x, y), abs=1e-4)
         assert tuple(panel.view.cars[1].wxyz) == pytest.approx(yaw_quaternion(psi), abs=1e-6)
         panel.replay_b.value = "(none)"
-        assert _wait(lambda: len(panel.view.cars) == 1)
+        assert wait_until(lambda: len(panel.view.cars) == 1)
     finally:
         panel.close()
         panel.join()

@@ -10,12 +10,11 @@ drive takes milliseconds. Cost: about 5 s.
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pytest
 from _api_client import make_app
-from _web_fakes import circle_replay
+from _web_fakes import circle_replay, wait_until
 from fastapi.testclient import TestClient
 
 from nearlimits.storage import data_path
@@ -56,24 +55,6 @@ def served(tmp_path):
         yield client, app.state.runtime, fake
 
 
-@pytest.fixture(scope="module")
-def viser_server():
-    import viser
-
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield server
-    server.stop()
-
-
-def _wait(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def _panel(viser_server, runtime, root):
     store = ReplayStore(runtime.replays, track_loader=runtime.tracks.resolve)
     return CircuitPanel(viser_server.gui, viser_server.scene, store, runtime=runtime, root=root), store
@@ -91,7 +72,7 @@ def test_drive_button_is_a_job_the_api_lists_and_its_replay_is_shown(served, vis
         panel.drive_time.value = 15.0
         job = panel.drive()  # what the button's on_click runs
         assert job is not None and panel.drive_button.disabled
-        assert _wait(lambda: _listed(client).get(job.id, {}).get("status") == "running")
+        assert wait_until(lambda: _listed(client).get(job.id, {}).get("status") == "running")
         listed = _listed(client)[job.id]
         assert listed["kind"] == "drive" and listed["progress"] == 0.5
         # The queue holds one unfinished job on this server: a second click gets the API's 429 message.
@@ -100,10 +81,10 @@ def test_drive_button_is_a_job_the_api_lists_and_its_replay_is_shown(served, vis
         )
         assert client.post("/api/jobs/drive", json={"distance_m": 50.0}).status_code == 429
         fake.release.set()
-        assert _wait(lambda: client.get(f"/api/jobs/{job.id}").json()["status"] == "succeeded")
+        assert wait_until(lambda: client.get(f"/api/jobs/{job.id}").json()["status"] == "succeeded")
         assert fake.calls == [("Spielberg", "kinematic", 15.0)]
         name = "kinematic on Spielberg, 15 s"
-        assert _wait(lambda: panel.replay_a.value == name and not panel.drive_button.disabled)
+        assert wait_until(lambda: panel.replay_a.value == name and not panel.drive_button.disabled)
         assert name in store.names() and [e.name for e in runtime.replays.for_job(job.id)] == [name]
         # The replay plays what the job drove: a circle at V has a_y = V^2 / R.
         assert np.median(store.get(name).ay_mps2) == pytest.approx(V**2 / R, rel=1e-6)
@@ -121,9 +102,9 @@ def test_a_drive_from_the_viewer_is_cancelled_through_the_api(served, viser_serv
         panel.planner.value = "both"
         job = panel.drive()
         assert job.kind == "compare"
-        assert _wait(lambda: job.status == "running")
+        assert wait_until(lambda: job.status == "running")
         assert client.delete(f"/api/jobs/{job.id}").json()["status"] in ("running", "cancelled")
-        assert _wait(lambda: panel.drive_status.content == "Drive cancelled.")
+        assert wait_until(lambda: panel.drive_status.content == "Drive cancelled.")
         assert job.status == "cancelled" and runtime.replays.for_job(job.id) == []
     finally:
         panel.close()
@@ -138,9 +119,9 @@ def test_a_drive_finished_through_the_api_appears_in_the_viewer(served, viser_se
         fake.release.set()
         r = client.post("/api/jobs/drive", json={"track": "monza", "planner": "2di", "distance_m": 60.0})
         assert r.status_code == 202
-        assert _wait(lambda: client.get(r.json()["url"]).json()["status"] == "succeeded")
+        assert wait_until(lambda: client.get(r.json()["url"]).json()["status"] == "succeeded")
         name = "2di on Monza"
-        assert _wait(lambda: name in panel.replay_a.options)
+        assert wait_until(lambda: name in panel.replay_a.options)
         assert store.track_of(store.get(name)).name == "Monza"
         # A tab opened later finds it too (the registry is the Runtime's, not the tab's).
         later, later_store = _panel(viser_server, runtime, "/test_drive_d")
@@ -169,7 +150,7 @@ def test_an_uploaded_track_is_offered_in_the_viewer(served, viser_server):
         panel.track.value = label
         panel.planner.value = "2DI"
         job = panel.drive()
-        assert _wait(lambda: job.status == "succeeded")
+        assert wait_until(lambda: job.status == "succeeded")
         assert fake.calls[-1][0] == "My Monza"
     finally:
         panel.close()

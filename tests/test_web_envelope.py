@@ -11,13 +11,19 @@ import time
 
 import numpy as np
 import pytest
-from _web_fakes import fake_sampler
+from _web_fakes import fake_sampler, wait_until
 
 from nearlimits.core import berline
 from nearlimits.core.approximation import paper_approximation
 from nearlimits.services import EnvelopeQuery, Envelopes, ResultCache
 from nearlimits.web import _scene
 from nearlimits.web.envelope_view import EnvelopePanel, approximation_mesh, point_colors, projection_image
+
+
+def wait_for_panel(predicate, timeout_s=15.0):
+    """wait_until with the 15 s the panel's full answers (20,000 samples) may need on a loaded machine."""
+    return wait_until(predicate, timeout_s)
+
 
 CAR = berline()
 
@@ -165,24 +171,6 @@ def test_cache_computes_each_condition_once_and_finds_the_nearest():
     assert height.max() < 1e-9
 
 
-@pytest.fixture(scope="module")
-def viser_server():
-    import viser
-
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield server
-    server.stop()
-
-
-def _wait(pred, timeout=15.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def test_panel_answers_coarse_then_full_off_the_callback_thread(viser_server):
     threads = []
 
@@ -194,7 +182,7 @@ def test_panel_answers_coarse_then_full_off_the_callback_thread(viser_server):
         viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500, root="/test_env_a"
     )
     try:
-        assert _wait(lambda: "full" in panel.last_timings)
+        assert wait_for_panel(lambda: "full" in panel.last_timings)
         # 20,000 samples as 40 chunks of the coarse size: one compiled shape, nothing sampled twice.
         assert [n for _, n, _ in threads] == [500] * 40
         assert len(panel._current.accel) == 20_000
@@ -202,7 +190,7 @@ def test_panel_answers_coarse_then_full_off_the_callback_thread(viser_server):
         assert all(name == "nearlimits-envelope" for name, _, _ in threads)
         assert panel.last_timings["coarse"] <= panel.last_timings["full"]
         assert "20,000 samples" in panel.status.content and " s after the request" in panel.status.content
-        assert _wait(lambda: panel.plot_updates >= 1)
+        assert wait_for_panel(lambda: panel.plot_updates >= 1)
     finally:
         panel.close()
         panel.join()
@@ -219,13 +207,13 @@ def test_slider_storm_is_debounced_to_the_last_value(viser_server):
         viser_server.gui, viser_server.scene, envelopes(recording), coarse_samples=500, root="/test_env_b"
     )
     try:
-        assert _wait(lambda: "full" in panel.last_timings)
+        assert wait_for_panel(lambda: "full" in panel.last_timings)
         seen.clear()
         for mu in np.linspace(1.0, 0.3, 15):  # a drag: 15 events in ~0.1 s
             panel.mu.value = float(round(mu, 2))
             panel.request()
             time.sleep(0.005)
-        assert _wait(
+        assert wait_for_panel(
             lambda: (
                 panel._current is not None
                 and abs(panel._current.query.mu - 0.3) < 1e-9
@@ -245,10 +233,10 @@ def test_two_panels_keep_their_own_state(viser_server):
     try:
         a.vx.value = 35.0
         a.request()
-        assert _wait(
+        assert wait_for_panel(
             lambda: a._current is not None and a._current.query.vx_mps == 35.0 and a._current.query.n_samples == 20_000
         )
-        assert _wait(lambda: b._current is not None and b._current.query.n_samples == 20_000)
+        assert wait_for_panel(lambda: b._current is not None and b._current.query.n_samples == 20_000)
         assert b._current.query.vx_mps == 20.0 and b.vx.value == 20.0
     finally:
         a.close()
@@ -260,12 +248,12 @@ def test_two_panels_keep_their_own_state(viser_server):
 def test_colour_change_right_after_a_slider_move_still_samples(viser_server):
     panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(), coarse_samples=500, root="/test_env_e")
     try:
-        assert _wait(lambda: "full" in panel.last_timings)
+        assert wait_for_panel(lambda: "full" in panel.last_timings)
         panel.vx.value = 30.0
         panel.request()
         panel.color.value = "density"
         panel.request(recolour_only=True)  # within the debounce window
-        assert _wait(lambda: panel._current.query.vx_mps == 30.0 and panel._current.query.n_samples == 20_000)
+        assert wait_for_panel(lambda: panel._current.query.vx_mps == 30.0 and panel._current.query.n_samples == 20_000)
         assert "density" in panel.legend.content
     finally:
         panel.close()
@@ -275,7 +263,7 @@ def test_colour_change_right_after_a_slider_move_still_samples(viser_server):
 def test_idle_panel_threads_block_without_waking(viser_server):
     panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(), coarse_samples=500, root="/test_env_f")
     try:
-        assert _wait(lambda: "full" in panel.last_timings and panel.plot_updates >= 1)
+        assert wait_for_panel(lambda: "full" in panel.last_timings and panel.plot_updates >= 1)
         time.sleep(0.3)  # let the plotter finish its last image
         woke, drawn = panel.wakeups, panel.updates
         time.sleep(2.0)
@@ -283,7 +271,7 @@ def test_idle_panel_threads_block_without_waking(viser_server):
         assert panel.wakeups == woke and panel.updates == drawn
         panel.mu.value = 0.5
         panel.request()
-        assert _wait(lambda: panel._current.query.mu == 0.5 and panel._current.query.n_samples == 20_000)
+        assert wait_for_panel(lambda: panel._current.query.mu == 0.5 and panel._current.query.n_samples == 20_000)
         assert panel.wakeups > woke  # and a request does wake it
     finally:
         panel.close()
@@ -294,11 +282,11 @@ def test_idle_panel_threads_block_without_waking(viser_server):
 def test_orange_solid_is_drawn_at_the_chosen_friction(viser_server):
     panel = EnvelopePanel(viser_server.gui, viser_server.scene, envelopes(), coarse_samples=500, root="/test_env_g")
     try:
-        assert _wait(lambda: panel._current is not None and panel._current.query.n_samples == 20_000)
+        assert wait_for_panel(lambda: panel._current is not None and panel._current.query.n_samples == 20_000)
         full = panel.view.approx_vertices
         panel.mu.value = 0.5
         panel.request()
-        assert _wait(lambda: panel._current.query.mu == 0.5 and panel._current.query.n_samples == 20_000)
+        assert wait_for_panel(lambda: panel._current.query.mu == 0.5 and panel._current.query.n_samples == 20_000)
         half = panel.view.approx_vertices
         # The one friction rule (at_friction) scales every bound by mu: the solid's extent halves
         # along a_X, a_Y and a_psi.

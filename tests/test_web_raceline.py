@@ -17,11 +17,9 @@ Cost: about 10 s (an in-process viser server, one small QP).
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
-from _web_fakes import CircleTrack, circle_replay
+from _web_fakes import CircleTrack, circle_replay, wait_until
 from test_api_checks import braking_straight_csv
 
 from nearlimits.core.approximation import paper_approximation
@@ -34,28 +32,10 @@ from nearlimits.web.drive_figures import GGPoints, gg_figure, lap_window
 from nearlimits.web.replays import ReplayStore
 
 
-@pytest.fixture(scope="module")
-def viser_server():
-    import viser
-
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield server
-    server.stop()
-
-
 def egg():
     t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
     x, y = 150 * np.cos(t), 80 * np.sin(t) * (1 + 0.3 * np.cos(2 * t))
     return Track.from_arrays(x, y, np.full(400, 5.0), np.full(400, 5.0), name="egg")
-
-
-def _wait(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def test_the_circuit_panel_draws_race_lines_and_checks_of_the_runtime(viser_server):
@@ -68,7 +48,7 @@ def test_the_circuit_panel_draws_race_lines_and_checks_of_the_runtime(viser_serv
         inputs = racelines.RaceLineInputs(track, berline(), paper_approximation(), "mincurv", 0.9)
         result = racelines.compute(inputs, WorkContext())
         runtime.racelines.add(racelines.entry_name(result), "raceline", result, track, "job1")
-        assert _wait(lambda: "line" in panel.view.overlay)
+        assert wait_until(lambda: "line" in panel.view.overlay)
         node = panel.view.overlay["line"]
         v = np.asarray(result["points"]["v_mps"])
         assert node.points.shape == (len(v), 2, 3)  # one closed path through every point of the line
@@ -76,14 +56,14 @@ def test_the_circuit_panel_draws_race_lines_and_checks_of_the_runtime(viser_serv
         assert np.array_equal(node.colors[int(np.argmax(v)), 0], _scene.colormap(np.array([1.0]), 0.0, 1.0)[0])
         assert "QSS lap" in panel.overlay.legend.content
         panel.overlay.show.value = False
-        assert _wait(lambda: "line" not in panel.view.overlay)
+        assert wait_until(lambda: "line" not in panel.view.overlay)
         panel.overlay.show.value = True
 
         # a checked trajectory: usage colours and the infeasible piece marked at its arc length
         ci = checks.CheckInputs(braking_straight_csv(12.0), berline(), paper_approximation(), "s.csv", simulate=False)
         rep = checks.check(ci, WorkContext())
         runtime.racelines.add(checks.entry_name(rep), "check", rep, None, "job2")
-        assert _wait(lambda: "over" in panel.view.overlay)
+        assert wait_until(lambda: "over" in panel.view.overlay)
         usage = np.asarray(rep["points"]["usage"])
         over = usage > 1.0
         assert len(panel.view.overlay["over"].points) == int(np.sum(over[:-1] & over[1:]))
@@ -133,7 +113,7 @@ def test_the_race_line_button_computes_the_chosen_track_s_line_as_a_job(viser_se
         panel.track.value = next(label for label in panel.track.options if track_id in label)
         job = panel.overlay.compute()
         assert job is not None and job.kind == "raceline"
-        assert _wait(lambda: "line" in panel.view.overlay, 60.0), job.error
+        assert wait_until(lambda: "line" in panel.view.overlay, 60.0), job.error
         entry = panel.overlay.selected()
         assert entry.job_id == job.id and entry.result["track_id"] == track_id
         assert entry.result["lap_time_s"] < entry.result["centreline_lap_time_s"]  # a race line, not the centre
