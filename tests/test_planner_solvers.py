@@ -1,7 +1,8 @@
 """The planners' NLP solvers: fatrop (default) and IPOPT agree, and compiled NLP functions are
 cached on disk and give the virtual machine's plans.
 
-Cost: one C compile of a 1 s-horizon NLP (~2-4 s) plus a few solves.
+Cost: one C compile of a 1 s-horizon NLP (~2-4 s) plus a few solves; the berline's 3 s NLP is
+shared with the other planner tests.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import pytest
 
 from nearlimits.core import ParameterError
 from nearlimits.core.planners import PlannerState, codegen, make_planner
+from nearlimits.core.vehicle import berline
 from nearlimits.storage import load_track
 
 UNTIMED = {"max_solve_time_s": 30.0}
@@ -22,17 +24,23 @@ def spielberg():
 
 
 def test_fatrop_and_ipopt_reach_the_same_plan(spielberg):
-    """A straight-line start into T1 (braking then cornering): both solvers find the same optimum,
-    so the solver is an implementation detail, not a change of model."""
+    """A straight-line start into T1 (braking then cornering), the berline's planner (the NLP the
+    closed-loop drives use): both solvers find the same optimum, so the solver is an implementation
+    detail, not a change of model. (With IPOPT's acceptable exit after 3 iterates, IPOPT stopped at
+    its constant-speed guess, 12 m of progress short.)"""
     state = PlannerState(300.0, 0.5, 0.0, 25.0, 0.0, 0.0)
-    plans = {name: make_planner("2di", spielberg, solver=name, **UNTIMED).plan(state) for name in ("fatrop", "ipopt")}
+    plans = {name: make_planner("2di", spielberg, berline(), solver=name, **UNTIMED).plan(state)
+             for name in ("fatrop", "ipopt")}
     fat, ipo = plans["fatrop"], plans["ipopt"]
     assert fat.success and ipo.success
+    assert fat.status == ipo.status == "Solve_Succeeded"
     # both stop at a KKT tolerance of 1e-4 on an objective worth 1/150 per metre of progress, so
     # their end points may differ by about a metre of the 85 m planned
     assert fat.s_m[-1] == pytest.approx(ipo.s_m[-1], abs=1.0)
-    # (the speed profiles on the way differ by up to 0.55 m/s for the same reason); the line is the same
-    assert np.max(np.abs(fat.n_m - ipo.n_m)) < 0.05
+    assert np.max(np.abs(fat.vx_mps - ipo.vx_mps)) < 0.55
+    # on the straight the lateral offset is nearly free (0.2 m over 85 m is worth under 1 mm of
+    # progress), so the lines agree to a few tenths of a metre, not to the solver tolerance
+    assert np.max(np.abs(fat.n_m - ipo.n_m)) < 0.3
 
 
 def test_unknown_solver_is_rejected_with_the_allowed_names(spielberg):

@@ -52,8 +52,10 @@ def ipopt_options(options: HorizonOptions, overrides: dict | None = None) -> dic
             # no gradient scaling and tol 1e-4 halve the iterations at the same progress
             "nlp_scaling_method": "none",
             "tol": 1e-4,
+            # IPOPT's default: with 3 acceptable iterates it stopped a cold 2DI solve into T1 at its
+            # guess (constant speed, 12 m of progress short of fatrop's plan) after 7 iterations
             "acceptable_tol": 1e-3,
-            "acceptable_iter": 3,
+            "acceptable_iter": 15,
             "mu_strategy": "adaptive",
             "warm_start_init_point": "yes",
             "warm_start_bound_push": 1e-6,
