@@ -16,6 +16,8 @@ car limit):
     A [a_x, a_y, a_psi] <= b                               the polytope, a_psi = v^2 dkappa/ds
     a_x >= -B sqrt(1 - (a_y / beta)^2)                     straight-line braking B of the car,
                                                            combined with cornering on an ellipse
+    a_x |a_x| <= a_X^max(v)^2 (1 - (a_y / a_d)^2)          the drive left while cornering (only
+                                                           with ``drive_lateral_mps2`` = a_d)
 B is ``core.tracking.braking_capability`` (7.3 m/s^2 for the berline: the brakes' torque, not the
 envelope's a_X^min, which the car reaches only while steering). The polynomials are evaluated at
 the local speed as they are (no clamp to their fitted range: the same smooth functions as in the
@@ -62,6 +64,10 @@ class GripLimits:
     """Straight-line braking capability B of the car on this road, m/s^2 (positive)."""
     v_max_mps: float = 90.0
     """Top speed of the profile, m/s."""
+    drive_lateral_mps2: float = math.inf
+    """Lateral acceleration at which the car has no drive left, m/s^2 (the traction ellipse
+    a_x|a_x| <= a_X^max(v)^2 (1 - (a_y / this)^2), ``core.tracking.cornering_drive_limit``);
+    inf: the approximation alone, as in the paper."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.approximation, ConvexApproximation):
@@ -69,18 +75,29 @@ class GripLimits:
                                  f"must be a ConvexApproximation, got {type(self.approximation).__name__}")
         check_number("braking_mps2", self.braking_mps2, 0.1, 50.0, "m/s^2")
         check_number("v_max_mps", self.v_max_mps, 2.0, 150.0, "m/s")
+        if not math.isinf(self.drive_lateral_mps2):
+            check_number("drive_lateral_mps2", self.drive_lateral_mps2, 0.1, 50.0, "m/s^2")
 
 
 def grip_limits(approximation: ConvexApproximation, vehicle: VehicleParams, mu: float | None = None,
-                v_max_mps: float = 90.0) -> GripLimits:
+                v_max_mps: float = 90.0, drive_lateral_mps2: float = math.inf) -> GripLimits:
     """The limits of ``vehicle`` on a road of friction ``mu`` (default: the approximation's own):
-    the approximation scaled by ``at_friction(mu)`` and the straight-line braking at that mu."""
+    the approximation scaled by ``at_friction(mu)`` and the straight-line braking at that mu
+    (``drive_lateral_mps2``: see :class:`GripLimits`)."""
     if not isinstance(vehicle, VehicleParams):
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
     if not isinstance(approximation, ConvexApproximation):
         raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
     mu = approximation.mu if mu is None else check_number("mu", mu, 0.05, 2.0)
-    return GripLimits(approximation.at_friction(mu), braking_capability(vehicle, mu), v_max_mps)
+    return GripLimits(approximation.at_friction(mu), braking_capability(vehicle, mu), v_max_mps, drive_lateral_mps2)
+
+
+def traction_bound(ax_max_mps2, ay_mps2, drive_lateral_mps2: float):
+    """Highest a_x (m/s^2) on the traction ellipse a_x|a_x| <= a_X^max^2 (1 - (a_y / a_d)^2):
+    a_X^max sqrt(1 - r^2) below a_d = ``drive_lateral_mps2``, and beyond it a deceleration (the
+    tires' drag once no drive is left), -a_X^max sqrt(r^2 - 1), r = a_y / a_d."""
+    q = 1.0 - (np.asarray(ay_mps2, dtype=float) / drive_lateral_mps2) ** 2
+    return np.asarray(ax_max_mps2, dtype=float) * np.sign(q) * np.sqrt(np.abs(q))
 
 
 def ax_interval(limits: GripLimits, v_mps, kappa_1pm, dkappa_1pm2):
@@ -95,6 +112,8 @@ def ax_interval(limits: GripLimits, v_mps, kappa_1pm, dkappa_1pm2):
     root = np.sqrt(np.maximum(r2, 0.0))
     lo = np.maximum(np.maximum(-a.alpha_mps2 * root, -limits.braking_mps2 * root), a.ax_min(v))
     hi = np.minimum(a.alpha_mps2 * root, a.ax_max(v))
+    if not math.isinf(limits.drive_lateral_mps2):
+        hi = np.minimum(hi, traction_bound(a.ax_max(v), ay, limits.drive_lateral_mps2))
     for (c0, c1, c2), bi in zip(a.A, a.b, strict=True):
         coef = np.full_like(kap, c0)  # row . (a_x, a_y, v^2 dkappa) <= b (a_x kappa left out: module doc)
         rhs = bi - c1 * ay - c2 * v * v * dkap
@@ -153,6 +172,7 @@ def _scalar_bounds(limits: GripLimits):
     alpha, beta, brake = a.alpha_mps2, a.beta_mps2, limits.braking_mps2
     rows = [(c0, c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b, strict=True)]
     cmin, cmax = a.ax_min_coeffs, a.ax_max_coeffs
+    drive_lat = limits.drive_lateral_mps2
 
     def bounds(v: float, kap: float, dkap: float) -> tuple[float, float]:
         ay = v * v * kap
@@ -161,7 +181,10 @@ def _scalar_bounds(limits: GripLimits):
             return math.inf, -math.inf
         root = math.sqrt(r2)
         lo = max(-alpha * root, -brake * root, sum(c * v**k for k, c in enumerate(cmin)))
-        hi = min(alpha * root, sum(c * v**k for k, c in enumerate(cmax)))
+        ax_max = sum(c * v**k for k, c in enumerate(cmax))
+        hi = min(alpha * root, ax_max)
+        if not math.isinf(drive_lat):
+            hi = min(hi, float(traction_bound(ax_max, ay, drive_lat)))
         for c0, c1, c2, bi in rows:
             coef = c0
             rhs = bi - c1 * ay - c2 * v * v * dkap

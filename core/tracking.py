@@ -60,7 +60,7 @@ from .tracking_calibration import (
     understeer_gradient,
 )
 from .tracking_longitudinal import acceleration_command, axle_forces, load_acceleration, wheel_torques
-from .vehicle import VehicleParams
+from .vehicle import GRAVITY_MPS2, VehicleParams
 
 REF_FIELDS = ("x_m", "y_m", "heading_rad", "kappa_1pm", "v_mps", "ax_mps2", "dist_m")
 
@@ -116,6 +116,22 @@ class TrackingGains:
     nonlinear_slip: bool = True
     """Steering feedforward and model side-slip from the tire's nonlinear steady-state slip angles
     (:func:`axle_slip_tables`); False: the linear car (understeer gradient, cornering stiffness)."""
+
+
+def cornering_drive_limit(mu: float = 1.0, drive_friction_share: float | None = None) -> float:
+    """Lateral acceleration at which this controller gives no more drive, m/s^2: k_d mu g, with k_d
+    ``TrackingGains.drive_friction_share`` (default: the gains' default).
+
+    The controller drives an axle only inside k_d of its friction circle beside the lateral force
+    the turn needs (lateral grip first). With each axle's lateral force in proportion to its load,
+    an axle carrying a_y needs the share a_y / (mu g) of its circle, so drive ends at a_y = k_d mu g
+    whichever axles are driven, and below it follows a traction ellipse,
+    a_x <= a_X^max(v) sqrt(1 - (a_y / (k_d mu g))^2): the g-g diagram of the berline's closed-loop
+    laps follows it to within 0.1 m/s^2 (docs/near-limit-laps.md), where the convex approximation's
+    ellipse allows 1-3 m/s^2 more at corner exits.
+    """
+    share = TrackingGains.drive_friction_share if drive_friction_share is None else drive_friction_share
+    return float(share * mu * GRAVITY_MPS2)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -360,6 +376,7 @@ __all__ = [
     "axle_slip_tables",
     "braking_capability",
     "control_law",
+    "cornering_drive_limit",
     "drive_capability",
     "dynamic_understeer_table",
     "load_acceleration",

@@ -173,8 +173,15 @@ def test_a_plan_beside_the_race_line_is_bounded_below_the_line_speed(spielberg, 
     field = planner.viability_field(plan.s_m, plan.n_m)
     on_line = planner.viable_speed(plan.s_m)
     assert np.all(field <= on_line + 1e-9)
-    assert np.min(field[1:] / on_line[1:]) < 0.97  # the offset costs speed somewhere on the way in
-    # and the plan keeps to the lower bound from node 2 on (from a state above it, one step of
-    # braking does not get below; the NLP bounds the field's local linear model, hence 0.1 m/s)
-    assert np.all(plan.vx_mps[2:] <= field[2:] + 0.1)
+    # the offset costs speed on the way in: 3 m inside the line, 3 % or more somewhere before the apex
+    # (read along that offset, not at the plan's nodes: the plan rejoins the line as it brakes)
+    s_in = np.linspace(state.s_m, state.s_m + 60.0, 61)
+    inside = planner.viability_field(s_in, np.interp(s_in, spielberg.s_m, line.n_m) - 3.0)
+    assert np.min(inside / planner.viable_speed(s_in)) < 0.97
+    # and the plan comes down to the lower bound: the state starts 0.6 m/s above it, and the bound
+    # itself falls at the braking limit here, so the excess shrinks step by step and is gone by
+    # node 5 (the NLP bounds the field's local linear model, hence 0.1 m/s)
+    excess = plan.vx_mps - field
+    assert excess[1] > 0.2 and np.all(np.diff(excess[1:5]) < 0.0)
+    assert np.all(excess[5:] <= 0.1)
     assert make_planner("2di", spielberg, car, **UNTIMED).viability_field is None

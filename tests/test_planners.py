@@ -262,11 +262,11 @@ def test_plans_stay_on_the_track_braking_into_spielberg_turn_1(spielberg):
             y = o.half_width_m * np.cos(plan.xi_rad)
             assert np.all(off[1:] + y[1:] <= spielberg.width_left(plan.s_m[1:]) + 0.02)
             assert np.all(off[1:] - y[1:] >= -spielberg.width_right(plan.s_m[1:]) - 0.02)
-        # the plan's speeds respect the viability bound: this start is 1.8 m/s above the profile and
-        # braking at the car's limit keeps the excess from growing (up to 0.2 m/s: the profile is
-        # per metre of centreline, and the plan's s advances at v cos(xi) / (1 - n kappa), not v)
-        excess = max(0.0, state.vx_mps - float(planner.viable_speed(state.s_m)))
-        assert np.all(plan.vx_mps[1:] <= planner.viable_speed(plan.s_m[1:]) + excess + 0.2)
+        # the plan's speeds respect the viability bound: this start is 1.8 m/s above the profile, and
+        # braking at the car's limit keeps the excess in v^2 from growing (the profile brakes at the
+        # same rate per metre, v^2 - 2 B ds; the excess in v itself grows as both slow down)
+        excess = max(0.0, state.vx_mps**2 - float(planner.viable_speed(state.s_m)) ** 2)
+        assert np.all(plan.vx_mps[1:] ** 2 <= planner.viable_speed(plan.s_m[1:]) ** 2 + excess + 1.0)
         assert np.all(plan.ax_mps2 >= -planner.straight_braking_mps2 - 1e-6)
         state = advance(plan, 0.2)
     assert state.s_m > 435.0

@@ -19,14 +19,31 @@ corner at any speed, so the constrained quantities here are (a_x, a_y) and
 
 Constraints on each interval k (v = v_x at the interval's start, the paper's v_x0):
 (a_x / alpha)^2 + (a_y / beta)^2 <= 1,  a_X^min(v) <= a_x <= a_X^max(v),  A [a_x a_y a_psi] <= b;
-|v_y| <= 0.2 v_x at the nodes (soft: beyond it the paper finds no extra acceleration and lost
-controllability) and v_x >= ``vx_min_mps``.
+|v_y| <= ``vy_ratio_max`` v_x at the nodes (soft) and v_x >= ``vx_min_mps``.
+
+The measured state and the side-slip (documented choices, figures in docs/near-limit-laps.md):
+- The paper bounds |v_y| <= 0.2 v_x (beyond it its sampling finds no extra acceleration). In this
+  model every limit is on the body-frame (a_x, a_y) and v_x, so a plan may crab: it drove a whole
+  lap of its own model at v_y / v_x = -0.19 (11 deg), 1.8 % more ground speed than its speed bound,
+  which no car does. The default ``vy_ratio_max`` is 0.05 (3 deg, about the side-slip the 9-DoF
+  berline shows at its limits), which leaves at most 0.1 % of such speed.
+- The plan starts from the car's velocity vector: heading xi + atan(v_y / v_x) (the course angle),
+  speed sqrt(v_x^2 + v_y^2), v_y = 0. The model has no side-slip dynamics, so the plant's body
+  side-slip at the limit, read as the model's v_y, only made each plan spend lateral grip undoing it.
 
 Consistency with the car (documented choices):
 - ``straight_braking_mps2`` (default: ``core.tracking.braking_capability(vehicle)``, 7.3 m/s^2
   for the berline, front brakes torque-limited at 2 x 1500 N m with a 5 % margin) bounds a_x
   from below. The envelope's a_X^min = -9.3 m/s^2 is reached only with steering (REFERENCE);
   a plan braking at 9.3 in a straight line asks 25 % more than the car has.
+- ``drive_lateral_mps2`` (default inf: none; ``core.tracking.cornering_drive_limit(mu)`` is the
+  plant's, 8.34 m/s^2 at mu = 1) bounds the drive while cornering: a_x |a_x| <= a_X^max(v)^2
+  (1 - (a_y / a_d)^2), in the NLP and in the race line's speed profile alike. The plant's
+  controller keeps each axle's lateral grip first, so above ~0.85 g it has no drive left and the
+  tires' drag slows the car, where the approximation's ellipse still allows +1 to +3 m/s^2 at a
+  corner exit. With it the speed profile is the one the car can drive (Spielberg's QSS lap 119.06 s
+  instead of 116.91 s), but the closed-loop laps were no faster and not cleaner on five circuits
+  (docs/near-limit-laps.md), so it is an option, not the default.
 - ``approximation_margin`` (default 0.95) scales alpha, beta, a_X^min, a_X^max and b: the
   approximation's beta = 9.0 m/s^2 is the union over initial side-slip angles, while the plant
   holds ~8.7 m/s^2 in a steady turn and its tracking controller needs some grip to correct.
@@ -44,6 +61,8 @@ Consistency with the car (documented choices):
 """
 
 from __future__ import annotations
+
+import math
 
 import casadi as ca
 import numpy as np
@@ -74,12 +93,13 @@ class DoubleIntegratorPlanner(FrenetMPC):
         horizon_s: float = 3.0,
         step_s: float = 0.2,
         *,
-        vy_ratio_max: float = 0.2,
+        vy_ratio_max: float = 0.05,
         vx_min_mps: float = 1.0,
         rate_weights: tuple[float, float, float] = (2e-3, 2e-3, 1e-3),
         vehicle=None,
         approximation_margin: float = 0.95,
         straight_braking_mps2: float | None = None,
+        drive_lateral_mps2: float = math.inf,
         mu: float | None = None,
         viability="centreline",
         **options,
@@ -96,6 +116,9 @@ class DoubleIntegratorPlanner(FrenetMPC):
         if straight_braking_mps2 is None:
             straight_braking_mps2 = braking_capability(self.vehicle, self.mu)
         self.straight_braking_mps2 = check_number("straight_braking_mps2", straight_braking_mps2, 0.5, 30.0, "m/s^2")
+        self.drive_lateral_mps2 = (math.inf if math.isinf(drive_lateral_mps2) else
+                                   check_number("drive_lateral_mps2", drive_lateral_mps2, 0.1, 50.0, "m/s^2"))
+        """Lateral acceleration with no drive left, m/s^2 (inf: none; module doc)."""
         self.vy_ratio_max = check_number("vy_ratio_max", vy_ratio_max, 0.0, 1.0)
         self.vx_min_mps = check_number("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 3:
@@ -112,7 +135,8 @@ class DoubleIntegratorPlanner(FrenetMPC):
         lateral = m * a.beta_mps2
         braking = min(m * a.alpha_mps2, -m * a.ax_min(0.5 * sum(a.v_range_mps)), self.straight_braking_mps2)
         super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=braking,
-                         accel_mps2=lambda v: m * float(a.ax_max(max(v, a.v_range_mps[0]))), viability=viability)
+                         accel_mps2=lambda v: m * float(a.ax_max(max(v, a.v_range_mps[0]))), viability=viability,
+                         drive_lateral_mps2=self.drive_lateral_mps2)
 
     @property
     def grip_limits(self) -> GripLimits:
@@ -120,7 +144,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
         margin, the straight-line braking, the top speed."""
         a = self.approximation
         return GripLimits(a.at_friction(a.mu * self.approximation_margin), self.straight_braking_mps2,
-                          self.options.v_max_mps)
+                          self.options.v_max_mps, self.drive_lateral_mps2)
 
     def _raceline(self):
         return raceline_profile(self.track, self.vehicle, self.grip_limits)
@@ -162,6 +186,9 @@ class DoubleIntegratorPlanner(FrenetMPC):
         ]
         for row, bi in zip(a.A, a.b, strict=True):
             cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, m * bi))
+        if not math.isinf(self.drive_lateral_mps2):  # the traction ellipse (module doc)
+            traction = ax * ca.fabs(ax) / (m * a.ax_max(vx)) ** 2 + (ay / self.drive_lateral_mps2) ** 2
+            cons.append((traction, -ca.inf, 1.0))
         return cons
 
     def soft_state_constraints(self, x):
@@ -172,8 +199,11 @@ class DoubleIntegratorPlanner(FrenetMPC):
         return x[3]
 
     def _x0(self, state: PlannerState) -> np.ndarray:
-        return np.array([state.s_m, state.n_m, state.xi_rad, max(state.vx_mps, self.vx_min_mps),
-                         state.vy_mps, state.yaw_rate_radps], dtype=float)
+        # the car's velocity vector, not its body axis (module doc: "the measured state")
+        course = state.xi_rad + math.atan2(state.vy_mps, max(state.vx_mps, 1e-6))
+        speed = math.hypot(state.vx_mps, state.vy_mps)
+        return np.array([state.s_m, state.n_m, course, max(speed, self.vx_min_mps), 0.0, state.yaw_rate_radps],
+                        dtype=float)
 
     def _cold_state_fill(self, X: np.ndarray, v: np.ndarray) -> None:
         X[1:, 3] = v[1:]

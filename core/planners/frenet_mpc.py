@@ -12,6 +12,7 @@ the plan is shifted back to the caller's (possibly multi-lap) s. Design notes: d
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from typing import ClassVar
@@ -54,7 +55,8 @@ class FrenetMPC:
     _guess_controls: tuple[float, ...]
 
     def __init__(self, track: Track, options: HorizonOptions, lateral_mps2: float, braking_mps2: float,
-                 accel_mps2: Callable[[float], float] | float, viability="centreline"):
+                 accel_mps2: Callable[[float], float] | float, viability="centreline",
+                 drive_lateral_mps2: float = math.inf):
         if not isinstance(track, Track):
             raise ParameterError("track", f"must be a nearlimits.core.track.Track, got {type(track).__name__}")
         self.track = track
@@ -62,14 +64,17 @@ class FrenetMPC:
             options = dataclasses.replace(options, solver=self.default_solver)
         self.options = options
         self.n_steps = options.n_steps
-        self.viability_limits = {"lateral_mps2": float(lateral_mps2), "braking_mps2": float(braking_mps2)}
-        """Lateral and braking limits (m/s^2) of the viability profile."""
+        self.viability_limits = {"lateral_mps2": float(lateral_mps2), "braking_mps2": float(braking_mps2),
+                                 "drive_lateral_mps2": float(drive_lateral_mps2)}
+        """Lateral, braking and no-drive lateral limits (m/s^2) of the viability profile."""
         self._v_viable, self.viability_line = profile_from(
             track, viability, self._raceline,
-            lambda: viability_speed_profile(track, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps))
+            lambda: viability_speed_profile(track, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps,
+                                            drive_lateral_mps2))
         """v_max per track sample (m/s), and the race line it came from (None: centreline or an array)."""
         self.viability_field = None if self.viability_line is None else OffsetField(
-            track, self.viability_line, self._v_viable, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps)
+            track, self.viability_line, self._v_viable, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps,
+            drive_lateral_mps2)
         """v_max(s, n) beside the race line (:class:`.viability.OffsetField`); None for the centreline or an array."""
         self.viability_source = viability if isinstance(viability, str) else type(viability).__name__
         """"raceline", "centreline", "RaceLine" or "ndarray"."""

@@ -42,7 +42,8 @@ _RACELINES: dict[tuple, RaceLine] = {}
 
 
 def ellipse_speed_profile(kappa_1pm, ds_m, lateral_mps2: float, braking_mps2: float,
-                          accel_mps2: Callable[[float], float] | float, v_max_mps: float) -> np.ndarray:
+                          accel_mps2: Callable[[float], float] | float, v_max_mps: float,
+                          drive_lateral_mps2: float = math.inf) -> np.ndarray:
     """Maximum-speed profile (m/s at each sample, periodic) of a closed line given by its samples'
     curvatures ``kappa_1pm`` (1/m) and the lengths ``ds_m`` (m, a scalar or one per sample) from
     each sample to the next.
@@ -56,7 +57,9 @@ def ellipse_speed_profile(kappa_1pm, ds_m, lateral_mps2: float, braking_mps2: fl
     2. backward pass (braking into each corner), run twice round the lap so that it is periodic:
        v_i^2 <= v_{i+1}^2 + 2 ds a_brake sqrt(1 - (v_{i+1}^2 |kappa_i| / a_lat)^2), i.e. only the
        longitudinal grip left over by the cornering at that point brakes the car;
-    3. forward pass (accelerating out of them) likewise with a_accel(v) (drive-limited).
+    3. forward pass (accelerating out of them) likewise with a_accel(v) (drive-limited), on the
+       traction ellipse of ``drive_lateral_mps2`` where one is given (``speed_profile.GripLimits``;
+       no drive beyond it).
     From any speed at or below this profile the corners ahead can still be taken with these limits
     (straight-line braking ``braking_mps2`` is the most the car can do); above it they cannot.
     """
@@ -66,8 +69,10 @@ def ellipse_speed_profile(kappa_1pm, ds_m, lateral_mps2: float, braking_mps2: fl
     ds = np.broadcast_to(np.asarray(ds_m, float), (k,))
     accel = accel_mps2 if callable(accel_mps2) else (lambda _v, a=float(accel_mps2): a)
 
-    def share(vv, kap):  # fraction of the longitudinal grip left while cornering
-        return math.sqrt(max(0.0, 1.0 - (vv * vv * kap / lateral_mps2) ** 2))
+    def share(vv, kap, limit=lateral_mps2):  # fraction of the longitudinal grip left while cornering
+        return math.sqrt(max(0.0, 1.0 - (vv * vv * kap / limit) ** 2))
+
+    drive_limit = min(lateral_mps2, drive_lateral_mps2)
 
     for _ in range(2):
         for i in range(k - 1, -1, -1):
@@ -76,16 +81,18 @@ def ellipse_speed_profile(kappa_1pm, ds_m, lateral_mps2: float, braking_mps2: fl
     for _ in range(2):
         for i in range(k):
             vp = v[i - 1]
-            a = max(float(accel(vp)), 0.0) * share(vp, kappa[i])
+            a = max(float(accel(vp)), 0.0) * share(vp, kappa[i], drive_limit)
             v[i] = min(v[i], math.sqrt(vp * vp + 2.0 * a * ds[i - 1]))
     return v
 
 
 def viability_speed_profile(track: Track, lateral_mps2: float, braking_mps2: float,
-                            accel_mps2: Callable[[float], float] | float, v_max_mps: float) -> np.ndarray:
+                            accel_mps2: Callable[[float], float] | float, v_max_mps: float,
+                            drive_lateral_mps2: float = math.inf) -> np.ndarray:
     """The centreline's maximum-speed profile v_max(s) (m/s at each track sample, periodic): the
     :func:`ellipse_speed_profile` of the centreline's curvature at the track's step."""
-    return ellipse_speed_profile(track.kappa_1pm, track.step_m, lateral_mps2, braking_mps2, accel_mps2, v_max_mps)
+    return ellipse_speed_profile(track.kappa_1pm, track.step_m, lateral_mps2, braking_mps2, accel_mps2, v_max_mps,
+                                 drive_lateral_mps2)
 
 
 def line_speed_on_track(track: Track, line: RaceLine) -> np.ndarray:
@@ -207,7 +214,7 @@ class OffsetField:
     """
 
     def __init__(self, track: Track, line: RaceLine, v_line_mps: np.ndarray, lateral_mps2: float,
-                 braking_mps2: float, accel_mps2, v_max_mps: float):
+                 braking_mps2: float, accel_mps2, v_max_mps: float, drive_lateral_mps2: float = math.inf):
         self.track = track
         self.n_line_m = np.asarray(line.n_m, dtype=float)
         span = float(np.max(track.w_left_m + track.w_right_m))
@@ -218,7 +225,7 @@ class OffsetField:
         for delta in self.deltas_m:
             stretch = np.maximum(1.0 - delta * kappa, 0.05)  # a parallel curve folds where it reaches 0
             profiles.append(ellipse_speed_profile(kappa / stretch, ds * stretch, lateral_mps2, braking_mps2,
-                                                  accel_mps2, v_max_mps))
+                                                  accel_mps2, v_max_mps, drive_lateral_mps2))
         P = np.array(profiles)  # (n_delta, k)
         j0 = int(np.argmin(np.abs(self.deltas_m)))
         ratio = np.minimum(P / P[j0], 1.0)

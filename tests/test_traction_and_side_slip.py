@@ -1,0 +1,132 @@
+"""The drive left while cornering (the traction ellipse) and the 2DI's side-slip: the limits the
+planner and the speed profile share, and what the planner makes of a sliding car's state."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from nearlimits.core.approximation import ConvexApproximation
+from nearlimits.core.planners import PlannerState, make_planner
+from nearlimits.core.planners.viability import ellipse_speed_profile
+from nearlimits.core.speed_profile import ax_interval, grip_limits, qss_speed_profile, traction_bound
+from nearlimits.core.track import Track
+from nearlimits.core.tracking import TrackingGains, cornering_drive_limit
+from nearlimits.core.vehicle import GRAVITY_MPS2, berline
+from nearlimits.storage.files import data_path
+
+
+@pytest.fixture(scope="module")
+def approx():
+    return ConvexApproximation.from_dict(json.loads(data_path("berline-approximation.json").read_text()))
+
+
+def test_drive_ends_where_the_controller_keeps_the_axle_for_cornering():
+    # k_d mu g: 0.85 of the friction circle at mu = 1 is 8.34 m/s^2, and it scales with the road
+    assert cornering_drive_limit(1.0) == pytest.approx(TrackingGains().drive_friction_share * GRAVITY_MPS2)
+    assert cornering_drive_limit(0.6) == pytest.approx(0.6 * cornering_drive_limit(1.0))
+    assert cornering_drive_limit(1.0, 1.0) == pytest.approx(GRAVITY_MPS2)
+
+
+def test_traction_bound_is_the_ellipse_then_the_tires_drag():
+    a_d = 8.0
+    assert traction_bound(4.0, 0.0, a_d) == pytest.approx(4.0)
+    assert traction_bound(4.0, 0.6 * a_d, a_d) == pytest.approx(4.0 * 0.8)  # sqrt(1 - 0.36)
+    assert traction_bound(4.0, -0.6 * a_d, a_d) == pytest.approx(4.0 * 0.8)  # either way round
+    assert traction_bound(4.0, a_d, a_d) == pytest.approx(0.0)
+    # beyond it no drive is left: a_x |a_x| = a_max^2 (1 - r^2) < 0
+    assert traction_bound(4.0, 1.25 * a_d, a_d) == pytest.approx(-4.0 * 0.75)
+
+
+def stadium(straight_m=300.0, radius_m=60.0, ds=1.0):
+    arc = int(math.pi * radius_m / ds)
+    kappa = np.concatenate([np.zeros(int(straight_m / ds)), np.full(arc, 1.0 / radius_m)] * 2)
+    return np.arange(len(kappa)) * ds, kappa, len(kappa) * ds
+
+
+def test_the_speed_profile_accelerates_out_of_a_corner_only_on_the_traction_ellipse(approx):
+    car = berline()
+    plain = grip_limits(approx, car)
+    a_d = cornering_drive_limit(1.0)
+    traction = dataclasses.replace(plain, drive_lateral_mps2=a_d)
+    s, kappa, length = stadium()
+    with_drive = qss_speed_profile(s, kappa, length, plain)
+    limited = qss_speed_profile(s, kappa, length, traction)
+    # every tangential acceleration of the limited profile obeys the traction ellipse ...
+    ay = limited.v_mps**2 * kappa
+    assert np.all(limited.ax_mps2 <= traction_bound(approx.ax_max(limited.v_mps), ay, a_d) + 1e-9)
+    # ... which binds at the corner exits, so the lap is slower, and never faster anywhere
+    assert limited.lap_time_s > with_drive.lap_time_s + 0.05
+    assert np.all(limited.v_mps <= with_drive.v_mps + 1e-9)
+    # on the straight away from the corners (a_y = 0) both accelerate alike
+    lo, hi = ax_interval(traction, np.array([20.0]), np.array([0.0]), np.array([0.0]))
+    lo0, hi0 = ax_interval(plain, np.array([20.0]), np.array([0.0]), np.array([0.0]))
+    assert hi[0] == pytest.approx(hi0[0]) and lo[0] == pytest.approx(lo0[0])
+    # an infinite limit is the paper's approximation alone
+    same = qss_speed_profile(s, kappa, length, dataclasses.replace(plain, drive_lateral_mps2=math.inf))
+    assert np.array_equal(same.v_mps, with_drive.v_mps)
+
+
+def test_the_ellipse_pass_drives_out_of_a_corner_on_the_traction_ellipse():
+    # a corner that opens out over 80 m (curvature falling linearly): the car accelerates while it
+    # still corners, which is where the traction ellipse binds
+    arc, ramp = np.full(150, 1.0 / 60.0), np.linspace(1.0 / 60.0, 0.0, 80)
+    kappa = np.concatenate([np.zeros(300), arc, ramp, np.zeros(300)])
+    kwargs = dict(lateral_mps2=8.55, braking_mps2=7.3, accel_mps2=4.0, v_max_mps=90.0)
+    free = ellipse_speed_profile(kappa, 1.0, **kwargs)
+    limited = ellipse_speed_profile(kappa, 1.0, drive_lateral_mps2=8.34, **kwargs)
+    exit_ramp = slice(450, 530)
+    assert np.all(limited <= free + 1e-12)
+    assert np.max(free[exit_ramp] - limited[exit_ramp]) > 0.1  # m/s slower out of the corner
+    assert np.allclose(limited[310:440], free[310:440])  # the same at the steady lateral limit
+
+
+def ring_track(radius_m=80.0, n=400):
+    t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return Track.from_arrays(radius_m * np.cos(t), radius_m * np.sin(t), np.full(n, 6.0), np.full(n, 6.0),
+                             name="ring", smoothing_m=0.0)
+
+
+@pytest.fixture(scope="module")
+def ring_planner():
+    return make_planner("2di", ring_track(), vehicle=berline(), drive_lateral_mps2=cornering_drive_limit(1.0))
+
+
+def test_a_sliding_car_is_planned_from_its_velocity_vector(ring_planner):
+    # body 0.1 rad left of the track, sliding right at 2 m/s: the velocity points along the track
+    vx, vy = 20.0, -20.0 * math.tan(0.1)
+    x0 = ring_planner._x0(PlannerState(s_m=10.0, n_m=0.5, xi_rad=0.1, vx_mps=vx, vy_mps=vy, yaw_rate_radps=0.25))
+    assert x0[2] == pytest.approx(0.0, abs=1e-12)  # the course angle
+    assert x0[3] == pytest.approx(math.hypot(vx, vy))  # the speed
+    assert x0[4] == 0.0
+    assert x0[5] == 0.25  # the yaw rate as measured
+
+
+def test_plans_do_not_crab_for_speed(ring_planner):
+    # the speed bounds are on v_x: a plan sliding at v_y = 0.2 v_x moves 2 % faster than they allow
+    plan = ring_planner.plan(PlannerState(s_m=0.0, n_m=0.0, xi_rad=0.0, vx_mps=20.0, vy_mps=0.0,
+                                          yaw_rate_radps=20.0 / 80.0))
+    assert plan.success
+    ratio = np.abs(plan.vy_mps) / plan.vx_mps
+    assert np.max(ratio) <= ring_planner.vy_ratio_max + 1e-3
+    assert np.max(np.hypot(plan.vx_mps, plan.vy_mps) / plan.vx_mps) < 1.0015
+
+
+def test_planned_drive_obeys_the_traction_ellipse(ring_planner):
+    # from a slow start on the ring the plan accelerates while cornering: its drive is on the ellipse
+    p = ring_planner
+    assert p.drive_lateral_mps2 == pytest.approx(cornering_drive_limit(1.0))
+    plan = p.plan(PlannerState(s_m=100.0, n_m=0.0, xi_rad=0.0, vx_mps=15.0, vy_mps=0.0, yaw_rate_radps=15.0 / 80.0))
+    assert plan.success
+    m = p.approximation_margin
+    ax, ay = plan.ax_mps2, plan.ay_mps2
+    vx = plan.vx_mps[: len(ax)]  # each interval's limits are at its start speed
+    bound = traction_bound(m * p.approximation.ax_max(vx), ay, p.drive_lateral_mps2)
+    assert np.all(ax <= bound + 0.02)
+    # and the bound binds: the plan accelerates as hard as the ellipse lets it somewhere
+    assert np.max(ax - bound) > -0.05
+    assert np.max(np.abs(ay)) > 0.5 * p.drive_lateral_mps2
