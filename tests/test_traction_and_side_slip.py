@@ -93,7 +93,9 @@ def ring_track(radius_m=80.0, n=400):
 
 @pytest.fixture(scope="module")
 def ring_planner():
-    return make_planner("2di", ring_track(), vehicle=berline(), drive_lateral_mps2=cornering_drive_limit(1.0))
+    # the VM, not compiled C: this NLP (with the traction row) is built for these two plans only
+    return make_planner("2di", ring_track(), vehicle=berline(), drive_lateral_mps2=cornering_drive_limit(1.0),
+                        codegen=False)
 
 
 def test_a_sliding_car_is_planned_from_its_velocity_vector(ring_planner):
