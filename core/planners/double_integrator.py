@@ -25,8 +25,8 @@ The measured state and the side-slip (documented choices, figures in docs/near-l
 - The paper bounds |v_y| <= 0.2 v_x (beyond it its sampling finds no extra acceleration). In this
   model every limit is on the body-frame (a_x, a_y) and v_x, so a plan may crab: it drove a whole
   lap of its own model at v_y / v_x = -0.19 (11 deg), 1.8 % more ground speed than its speed bound,
-  which no car does. The default ``vy_ratio_max`` is 0.05 (3 deg, about the side-slip the 9-DoF
-  berline shows at its limits), which leaves at most 0.1 % of such speed.
+  which no car does. The default ``vy_ratio_max`` is 0.05 (3 deg), which leaves at most
+  sqrt(1 + 0.05^2) - 1 = 0.12 % of such speed; 0 leaves none but made the solves 4.5x slower.
 - The plan starts from the car's velocity vector: heading xi + atan(v_y / v_x) (the course angle),
   speed sqrt(v_x^2 + v_y^2), v_y = 0. The model has no side-slip dynamics, so the plant's body
   side-slip at the limit, read as the model's v_y, only made each plan spend lateral grip undoing it.

@@ -64,9 +64,8 @@ class FrenetMPC:
             options = dataclasses.replace(options, solver=self.default_solver)
         self.options = options
         self.n_steps = options.n_steps
-        self.viability_limits = {"lateral_mps2": float(lateral_mps2), "braking_mps2": float(braking_mps2),
-                                 "drive_lateral_mps2": float(drive_lateral_mps2)}
-        """Lateral, braking and no-drive lateral limits (m/s^2) of the viability profile."""
+        self.viability_limits = {"lateral_mps2": float(lateral_mps2), "braking_mps2": float(braking_mps2)}
+        """Lateral and braking limits (m/s^2) of the viability profile."""
         self._v_viable, self.viability_line = profile_from(
             track, viability, self._raceline,
             lambda: viability_speed_profile(track, lateral_mps2, braking_mps2, accel_mps2, options.v_max_mps,

@@ -275,9 +275,8 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
         sizes=(int(wv.numel()), int(gv.numel()), int(pv.numel())),
         lbw=_frozen(lay.lbw), ubw=_frozen(lay.ubw), lbg=_frozen(lay.lbg), ubg=_frozen(lay.ubg),
         ix=tuple(_frozen(i) for i in ix), iu=tuple(_frozen(i) for i in iu), iup=tuple(_frozen(i) for i in iup),
-        g_rate0=g_rate0, solver_warm=solvers[0],
-        solver_cold=solvers[1], solver_relin=solvers[2], solver_rescue=solvers[3], compiled=compiled,
-        build_time_s=time.perf_counter() - t0,
+        g_rate0=g_rate0, solver_warm=solvers[0], solver_cold=solvers[1], solver_relin=solvers[2],
+        solver_rescue=solvers[3], compiled=compiled, build_time_s=time.perf_counter() - t0,
     )
 
 

@@ -52,8 +52,7 @@ def ipopt_options(options: HorizonOptions, overrides: dict | None = None) -> dic
             # no gradient scaling and tol 1e-4 halve the iterations at the same progress
             "nlp_scaling_method": "none",
             "tol": 1e-4,
-            # IPOPT's default: with 3 acceptable iterates it stopped a cold 2DI solve into T1 at its
-            # guess (constant speed, 12 m of progress short of fatrop's plan) after 7 iterations
+            # IPOPT's default: with 3 acceptable iterates a cold solve could stop at its guess
             "acceptable_tol": 1e-3,
             "acceptable_iter": 15,
             "mu_strategy": "adaptive",
