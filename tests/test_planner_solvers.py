@@ -69,6 +69,30 @@ def test_compiled_nlp_is_cached_and_matches_the_virtual_machine(spielberg, tmp_p
     assert np.allclose(a.s_m, b.s_m, atol=1e-4) and np.allclose(a.n_m, b.n_m, atol=1e-4)
 
 
+@pytest.mark.parametrize("name", ["2di", "kinematic"])
+def test_a_wet_planner_reuses_the_dry_nlp_and_plans_within_the_wet_grip(spielberg, name):
+    """The bounds that depend on mu are NLP parameters, so a planner for another road compiles
+    nothing; its plan through Spielberg's hairpin (from 12 m/s) still brakes and turns within the grip
+    of that road and uses it: the 2DI inside the approximation at mu times its margin and its
+    straight-line braking at mu, the kinematic bicycle inside 0.5 mu g laterally and its braking."""
+    car, state = berline(), PlannerState(1360.0, 0.0, 0.0, 12.0, 0.0, 0.0)
+    make_planner(name, spielberg, car, mu=1.0, **UNTIMED).prepare(())
+    before = codegen.compiles
+    for mu in (0.6, 0.45):
+        wet = make_planner(name, spielberg, car, mu=mu, **UNTIMED)
+        plan = wet.plan(state)
+        assert plan.success, plan.status
+        if name == "2di":
+            a, m = wet.approximation, wet.approximation_margin
+            assert a.mu == mu and a.beta_mps2 == pytest.approx(mu * 9.0)
+            ellipse = np.hypot(plan.ax_mps2 / (m * a.alpha_mps2), plan.ay_mps2 / (m * a.beta_mps2))
+            use = np.maximum(ellipse, -plan.ax_mps2 / wet.straight_braking_mps2)
+        else:
+            use = np.maximum(np.abs(plan.ay_mps2) / (0.5 * mu * 9.81), plan.ax_mps2 / wet.a_min_mps2)
+        assert 0.9 <= use.max() <= 1.0 + 1e-3, (mu, use.max())  # at the wet limit, not the dry one (1.7-2.2)
+    assert codegen.compiles == before
+
+
 def test_codegen_can_be_switched_off_by_environment(spielberg, monkeypatch):
     monkeypatch.setenv("NEARLIMITS_CODEGEN", "0")
     assert not codegen.enabled()

@@ -110,6 +110,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
             raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
         self.mu = approximation.mu if mu is None else check_number("mu", mu, 0.05, 2.0)
         """Road friction the planner's limits are for."""
+        self._given_approximation = approximation
         self.approximation = approximation.at_friction(self.mu)
         self.approximation_margin = check_number("approximation_margin", approximation_margin, 0.5, 1.0)
         self.vehicle = vehicle if vehicle is not None else berline()
@@ -175,10 +176,20 @@ class DoubleIntegratorPlanner(FrenetMPC):
         # (the envelope's a_X^min needs steering; see the module docstring)
         return ([-self.straight_braking_mps2, -big, -50.0], [big, big, 50.0])
 
-    def stage_constraints(self, x, u):
-        a, m = self.approximation, self.approximation_margin
+    n_limits = 2
+
+    def limit_values(self) -> np.ndarray:
+        """The NLP's limit parameters: the friction scale mu / mu_0 of the given approximation
+        (``at_friction``'s factor) and the drive-while-cornering limit, m/s^2 (unused when inf)."""
+        drive = 0.0 if math.isinf(self.drive_lateral_mps2) else self.drive_lateral_mps2
+        return np.array([self.mu / self._given_approximation.mu, drive])
+
+    def stage_constraints(self, x, u, limits):
+        # the given approximation's bounds on the accelerations divided by the friction scale: the
+        # approximation at mu without mu in the expressions, so one compiled NLP serves every road
+        a, m = self._given_approximation, self.approximation_margin
         vx = x[3]
-        ax, ay, apsi = u[0], u[1], u[2]
+        ax, ay, apsi = u[0] / limits[0], u[1] / limits[0], u[2] / limits[0]
         cons = [
             ((ax / (m * a.alpha_mps2)) ** 2 + (ay / (m * a.beta_mps2)) ** 2, -ca.inf, 1.0),
             (ax - m * a.ax_min(vx), 0.0, ca.inf),
@@ -187,7 +198,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
         for row, bi in zip(a.A, a.b, strict=True):
             cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, m * bi))
         if not math.isinf(self.drive_lateral_mps2):  # the traction ellipse (module doc)
-            traction = ax * ca.fabs(ax) / (m * a.ax_max(vx)) ** 2 + (ay / self.drive_lateral_mps2) ** 2
+            traction = ax * ca.fabs(ax) / (m * a.ax_max(vx)) ** 2 + (u[1] / limits[1]) ** 2
             cons.append((traction, -ca.inf, 1.0))
         return cons
 

@@ -35,8 +35,9 @@ class FrenetMPC:
 
     Model hooks (CasADi SX, see ``nlp.FrenetModel``): ``nx``, ``nu``, ``rate_weights``,
     ``rhs(x, u, kappa)``, ``state_bounds()``, ``control_bounds()``, ``speed(x)``,
-    ``stage_constraints(x, u)``, ``soft_state_constraints(x)``, ``rate_constraints(du)`` (lists of
-    (expr, lb, ub)). Planner hooks: ``_x0(state)``, ``_guess_controls``, ``_cold_state_fill(X, v)``,
+    ``n_limits``, ``limit_values()`` (the bounds that depend on mu, NLP parameters),
+    ``stage_constraints(x, u, limits)``, ``soft_state_constraints(x)``, ``rate_constraints(du)``
+    (lists of (expr, lb, ub)). Planner hooks: ``_x0(state)``, ``_guess_controls``, ``_cold_state_fill(X, v)``,
     ``_plan_from(X, U, solve_time_s, ok, status)``.
     """
 
@@ -215,7 +216,8 @@ class FrenetMPC:
         request = SolveRequest(
             args=nlp.start(x0_local, u_prev, Xg, Ug, warm), s_guess=Xg[:, 0],
             params=lambda s: np.concatenate([track_params(self.track, self.viable_speed, s, n_guess,
-                                                          self.viability_field).ravel(order="F"), p_obs]),
+                                                          self.viability_field).ravel(order="F"), p_obs,
+                                             self.limit_values()]),
             lam_g=self._lam_g, lam_x=self._lam_x, warm=warm, first_plan=self._prev is None,
             max_solve_time_s=self.options.max_solve_time_s, first_solve_time_s=self.options.first_solve_time_s,
             t_start=t_start,

@@ -137,18 +137,25 @@ class KinematicBicyclePlanner(FrenetMPC):
         d = self.vehicle.steer_max_rad
         return ([self.a_min_mps2, -d], [self.a_max_mps2, d])
 
-    def stage_constraints(self, x, u):
+    n_limits = 3
+
+    def limit_values(self) -> np.ndarray:
+        """The NLP's limit parameters, m/s^2: braking a_min, drive a_max, lateral a_lat,max (all
+        depend on mu; as parameters, one compiled NLP serves every road)."""
+        return np.array([self.a_min_mps2, self.a_max_mps2, self.ay_max_mps2 or 0.0])
+
+    def stage_constraints(self, x, u, limits):
         v, delta = x[3], u[1]
         L = self.vehicle.wheelbase_m
         ay = v**2 * ca.cos(self._beta(delta)) * ca.tan(delta) / L
         if self.ay_max_mps2 is None:
             return []
-        cons = [(ay, -self.ay_max_mps2, self.ay_max_mps2)]
+        cons = [(ay, -self.ay_max_mps2, self.ay_max_mps2)]  # numeric bounds: not in the compiled code
         if self.combined:
             # friction ellipse on (a, a_lat) with the same semi-axes as the box bounds
             a = u[0]
-            a_lon = ca.if_else(a < 0, -self.a_min_mps2, self.a_max_mps2)
-            cons.append(((a / a_lon) ** 2 + (ay / self.ay_max_mps2) ** 2, -ca.inf, 1.0))
+            a_lon = ca.if_else(a < 0, -limits[0], limits[1])
+            cons.append(((a / a_lon) ** 2 + (ay / limits[2]) ** 2, -ca.inf, 1.0))
         return cons
 
     def rate_constraints(self, du):

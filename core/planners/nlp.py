@@ -14,7 +14,9 @@ On the grid t_k = k step_s, k = 0..N, with the planner's own model in Frenet coo
                model constraints (accelerations, steering...)
 
 The track (curvature, widths, viable speed) enters as parameters: a local linear model in s per
-node (see ``parameters.track_params``), 9 rows x (N + 1); obstacles as 6 rows per slot. Stage k
+node (see ``parameters.track_params``), 11 rows x (N + 1); obstacles as 6 rows per slot; then the
+model's limits (``limit_values``: the bounds that depend on the road's friction), so that a planner
+for another mu reuses the compiled NLP. Stage k
 holds the state z_k = (x_k, u_{k-1}) and the controls (u_k, e_k, eo_k, ev_k); its rows are the
 gap-closing z_{k+1} - F(z_k, .) = 0 and then constraints on stage k's variables only, the layout
 fatrop needs. Design history: docs/planners.md.
@@ -57,7 +59,9 @@ class FrenetModel(Protocol):
     def rhs(self, x, u, kappa): ...
     def state_bounds(self) -> tuple[list, list]: ...
     def control_bounds(self) -> tuple[list, list]: ...
-    def stage_constraints(self, x, u) -> list: ...
+    n_limits: int
+    def limit_values(self) -> np.ndarray: ...
+    def stage_constraints(self, x, u, limits) -> list: ...
     def soft_state_constraints(self, x) -> list: ...
     def rate_constraints(self, du) -> list: ...
     def speed(self, x): ...
@@ -221,6 +225,7 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
     EV = [ca.SX.sym(f"ev{k}") for k in range(N + 1)]  # viability (speed) slack, m/s
     P_trk = ca.SX.sym("trk", TRACK_ROWS, N + 1)
     P_obs = ca.SX.sym("obs", OBSTACLE_ROWS, M)
+    P_lim = ca.SX.sym("lim", model.n_limits)
 
     def lin(k, row, q):  # the local linear track model of node k (row 9: in n about n_ref, no offset)
         if row == 9:
@@ -255,7 +260,7 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
         if k < N and M > 0:
             rows += _obstacle_rows(lay, o, X[k], x_next, EO[k], P_obs, M)
         if k < N:
-            for expr, lo, hi in model.stage_constraints(X[k], U[k]):
+            for expr, lo, hi in model.stage_constraints(X[k], U[k], P_lim):
                 rows += lay.con(expr, lo, hi)
             du = U[k] - UP[k]
             J += sum(wt * du[i] ** 2 for i, wt in enumerate(model.rate_weights))
@@ -266,7 +271,7 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
                 rows += lay.con(expr, lo, hi)
         ng_stage.append(rows)
     wv, gv = ca.vertcat(*lay.w), ca.vertcat(*lay.g)
-    pv = ca.vertcat(ca.vec(P_trk), ca.vec(P_obs))
+    pv = ca.vertcat(ca.vec(P_trk), ca.vec(P_obs), P_lim)
     structure = {"N": N, "nx": [nx + nu] * N + [nx], "nu": [nu + 3] * N + [3], "ng": ng_stage}
     solvers, compiled = make_solvers({"x": wv, "p": pv, "f": J, "g": gv}, structure, o, f"mpc_{model.name}_{M}",
                                      ipopt_overrides, fatrop_overrides)
