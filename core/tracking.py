@@ -93,12 +93,14 @@ class TrackingGains:
     yaw_damping_s: float = 0.1
     """Steer per yaw-rate excess over the path's v kappa, rad per rad/s (counter-steer, ESC-like)."""
     lateral_capability_mps2: float = 8.3
-    """Lateral acceleration the plant holds in a steady turn, m/s^2 (0.85 g, a little below the
-    berline's steady limit). Planned speeds beyond sqrt(this / |kappa|) on the plan's path are lowered."""
+    """Lateral acceleration the plant holds in a steady turn on a road of mu = 1, m/s^2 (0.85 g, a
+    little below the berline's steady limit), scaled by the road's mu (tire forces are). Planned
+    speeds beyond sqrt(this mu / |kappa|) on the plan's path are lowered."""
     v_floor_mps: float = 5.0
     """Speed below which the scheduled lateral gains stop growing, m/s."""
     friction_estimate: float = 1.0
-    """Friction the force distribution assumes, dimensionless; the slip limiter catches what it overestimates."""
+    """Friction the force distribution assumes, as a share of the road's mu (1: the controller
+    knows the road, as the planner does); the slip limiter catches what it overestimates."""
     slip_soft: float = 0.10
     """Slip ratio magnitude where the slip limiter starts reducing an axle's torque."""
     slip_hard: float = 0.20
@@ -295,6 +297,7 @@ def control_law(
     k_beta: float = 0.0,
     slip_tables=None,
     us_table=None,
+    road_mu=1.0,
 ):
     """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
 
@@ -306,12 +309,12 @@ def control_law(
     (xr, yr, hr, kappa, v_ref, ax_ref, dist), kappa_ff = reference_point(gains, ref, state[IX], state[IY], ref_dt_s)
     e, e_chi = tracking_errors(vehicle, gains, state, xr, yr, hr, kappa, k_beta, slip_tables)
     vx = state[IVX]
-    a_cmd = acceleration_command(gains, ref, vx, v_ref, ax_ref, dist, brake_cap_mps2)
+    a_cmd = acceleration_command(gains, ref, vx, v_ref, ax_ref, dist, brake_cap_mps2, road_mu)
     a_load = load_acceleration(vehicle, gains, a_cmd, brake_cap_mps2)
     delta, integral = steering(
         vehicle, gains, k_us, state, kappa, kappa_ff, e, e_chi, integral, mu_dt, slip_tables, us_table, a_load
     )
-    ff, fr, fyf = axle_forces(vehicle, gains, vx, kappa, a_cmd, brake_cap_mps2)
+    ff, fr, fyf = axle_forces(vehicle, gains, vx, kappa, a_cmd, brake_cap_mps2, road_mu)
     t_f, t_r = wheel_torques(vehicle, gains, state, delta, ff, fr, fyf, a_cmd)
     return jnp.stack([t_f, t_r, delta]), integral, jnp.stack([e, e_chi])
 
@@ -321,7 +324,7 @@ LOG_FIELDS = ("lateral_error_m", "course_error_rad", "ax_mps2", "ay_mps2")
 
 
 @functools.partial(
-    jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s", "brake_cap_mps2")
+    jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s")
 )
 def run_period(
     vehicle: VehicleParams,
@@ -348,11 +351,13 @@ def run_period(
         us_table = dynamic_understeer_table(vehicle) if gains.yaw_stabilization else None
     ref = jnp.asarray(ref, state0.dtype)
     mu = jnp.asarray(mu, state0.dtype)
+    # traced like mu (it depends on mu): a drive on another road reuses the compiled period
+    brake_cap_mps2 = jnp.asarray(brake_cap_mps2, state0.dtype)
 
     def body(carry, _):
         s, integ = carry
         u, integ, diag = control_law(
-            vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta, slip_tables, us_table
+            vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta, slip_tables, us_table, mu
         )
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]

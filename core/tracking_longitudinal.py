@@ -18,17 +18,18 @@ if TYPE_CHECKING:  # the gains are defined beside the controller that imports th
     from .tracking import TrackingGains
 
 
-def acceleration_command(gains: TrackingGains, ref, vx, v_ref, ax_ref, dist, brake_cap_mps2: float):
+def acceleration_command(gains: TrackingGains, ref, vx, v_ref, ax_ref, dist, brake_cap_mps2: float, road_mu=1.0):
     """Longitudinal acceleration demand, m/s^2: planned a_x + speed feedback, under a braking look-ahead.
 
     The look-ahead is the highest speed from which every planned speed ahead on this plan can still
     be met braking at the plant's own capability ``brake_cap_mps2`` (a planner whose model brakes
     harder than the plant is followed by braking earlier). Planned speeds are first capped where
-    the plan's path curvature asks more lateral acceleration than the plant holds (path first,
-    speed second). Only points at least 1 m ahead count: nearer ones are the speed loop's job.
+    the plan's path curvature asks more lateral acceleration than the plant holds on this road
+    (``lateral_capability_mps2`` times ``road_mu``; path first, speed second). Only points at least
+    1 m ahead count: nearer ones are the speed loop's job.
     """
     ahead = ref[6] - dist
-    v_lat = jnp.sqrt(gains.lateral_capability_mps2 / jnp.maximum(jnp.abs(ref[3]), 1e-6))
+    v_lat = jnp.sqrt(gains.lateral_capability_mps2 * road_mu / jnp.maximum(jnp.abs(ref[3]), 1e-6))
     v_plan = jnp.minimum(ref[4], v_lat)
     v_reach = jnp.sqrt(v_plan**2 + 2.0 * brake_cap_mps2 * jnp.maximum(ahead, 0.0))
     v_allow = jnp.min(jnp.where(ahead >= 1.0, v_reach, jnp.inf))
@@ -44,12 +45,13 @@ def load_acceleration(vehicle: VehicleParams, gains: TrackingGains, a_cmd, brake
     return jnp.clip(a_cmd, -brake_cap_mps2, drive_capability(vehicle, gains.friction_estimate))
 
 
-def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, brake_cap_mps2: float = 7.0):
+def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, brake_cap_mps2: float = 7.0,
+                road_mu=1.0):
     """Longitudinal forces (front, rear, N) that deliver ``a_cmd`` against drag and rolling
     resistance, and the front axle's lateral force (N) the turn needs.
 
     Each axle is capped by what its tires can still transmit beside the lateral force they carry
-    (friction circle at ``gains.friction_estimate`` with a 0.9 margin; drive only inside
+    (friction circle at ``gains.friction_estimate`` times ``road_mu`` with a 0.9 margin; drive only inside
     ``gains.drive_friction_share`` of it, lateral grip first) and by its actuators' limits. Drive
     is split in the ratio of the axles' torque limits, braking by the dynamic axle loads with what
     one axle cannot transmit moved to the other (drive goes where the motor is).
@@ -65,7 +67,7 @@ def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, 
     a_load = load_acceleration(vehicle, gains, a_cmd, brake_cap_mps2)
     fzf = m * (g * vehicle.lr_m - h * a_load) / L
     fzr = m * (g * vehicle.lf_m + h * a_load) / L
-    mu_e = gains.friction_estimate
+    mu_e = gains.friction_estimate * road_mu
     cap_f = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzf) ** 2 - fyf**2, 0.0))
     cap_r = 0.9 * jnp.sqrt(jnp.maximum((mu_e * fzr) ** 2 - fyr**2, 0.0))
     k_d = gains.drive_friction_share

@@ -338,6 +338,22 @@ def test_a_step_is_one_period_and_leaves_its_input_unchanged(ring):
     assert len(s1.replans) == 1 and len(s1.logs) == 1 and len(s1.logs[0].t_s) == 2
 
 
+def test_a_wet_road_reuses_the_compiled_period(ring):
+    """The road's friction and the braking capability that follows from it are inputs of the
+    period program, not constants: a drive on another road compiles nothing new, and its controller
+    brakes within that road's capability (``braking_capability(vehicle, mu)``, lower when wet)."""
+    dry = _ring_config(ring, CentrelinePlanner(ring, speed=15.0))
+    step(dry, init(dry))
+    compiled = run_period._cache_size()
+    wet = _ring_config(ring, CentrelinePlanner(ring, speed=15.0), mu=0.6)
+    assert wet.brake_cap_mps2 == pytest.approx(float(braking_capability(wet.vehicle, 0.6)), abs=1e-3)
+    assert wet.brake_cap_mps2 < dry.brake_cap_mps2
+    s1 = step(wet, init(wet))
+    assert run_period._cache_size() == compiled
+    # 15 m/s round an 80 m ring is 2.8 m/s^2, within 0.6 g: the wet car holds the plan as the dry one
+    assert s1.distance_m == pytest.approx(1.5, rel=0.01)
+
+
 def test_a_disc_touching_the_footprint_is_a_contact():
     # car at the origin heading +X: the footprint's front edge is at x = l_f, its sides at
     # |y| = half track + tire half-width; a disc 1 cm clear of an edge is no contact, 1 cm into it is

@@ -132,3 +132,25 @@ def test_planned_drive_obeys_the_traction_ellipse(ring_planner):
     # and the bound binds: the plan accelerates as hard as the ellipse lets it somewhere
     assert np.max(ax - bound) > -0.05
     assert np.max(np.abs(ay)) > 0.5 * p.drive_lateral_mps2
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.6])
+def test_the_controller_drives_within_the_road_it_is_on(mu):
+    """The tracking controller's force distribution is for the road the car is on (``road_mu``):
+    asked for full drive in a turn, it gives the driven (front) axle drive below k_d mu g of
+    lateral acceleration and none above it, on the wet road as on the dry one. (It assumed mu = 1
+    everywhere before, which drove a wet car's front axle past its grip.)"""
+    import jax.numpy as jnp
+
+    from nearlimits.core.tracking_longitudinal import axle_forces
+
+    car, gains, vx = berline(), TrackingGains(), 20.0
+    a_d = cornering_drive_limit(mu)
+
+    def front_drive(ay):
+        ff, _fr, _fyf = axle_forces(car, gains, jnp.float64(vx), jnp.float64(ay / vx**2), jnp.float64(4.0),
+                                    7.0, road_mu=mu)
+        return float(ff)
+
+    assert front_drive(0.5 * a_d) > 0.2 * car.mass_kg * 4.0
+    assert front_drive(1.02 * a_d) <= 0.0
