@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from nearlimits.storage import data_path
@@ -83,15 +84,39 @@ def test_drive_writes_metrics_and_replay(tmp_path):
 
 
 def test_compare_writes_table_and_figures(tmp_path):
-    p = _run("compare", "--segment-m", 80, "--out", tmp_path, "--quiet", timeout=600)
+    """One obstacle 60 m in, inside the 80 m segment: the obstacle runs meet it (the shipped file's
+    four lie beyond 300 m, out of reach, and would only cost NLPs with four slots no other test
+    builds; :func:`test_default_obstacles_are_the_shipped_file_on_the_track` checks that file)."""
+    obstacles = tmp_path / "one.json"
+    obstacles.write_text(json.dumps({"obstacles": [{"s_m": 60.0, "n_m": 0.0, "radius_m": 1.0}]}))
+    p = _run("compare", "--segment-m", 80, "--obstacles", obstacles, "--out", tmp_path, "--quiet", timeout=600)
     assert p.returncode == 0, p.stderr
     table = json.loads((tmp_path / "table1.json").read_text())
     rows = {(r["planner"], r["obstacles"]) for r in table["rows"]}
     assert rows == {("2di", False), ("kinematic", False), ("2di", True), ("kinematic", True)}
+    for r in table["rows"]:
+        assert r["metrics"]["collisions"] == 0 and r["metrics"]["distance_m"] >= 80.0 - 1.0
     assert "| proposed" in (tmp_path / "table1.md").read_text()
     for png in ("fig8_speed.png", "fig9_compute_time.png"):
         data = (tmp_path / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(data) < 300_000
+
+
+def test_default_obstacles_are_the_shipped_file_on_the_track():
+    """``compare``'s default obstacles: Spielberg's shipped file (four discs, each inside the track
+    edges, the first one on the start straight); a circuit without a file gets ``count`` discs on
+    its centreline, spread over the lap from 300 m on."""
+    from nearlimits.storage import default_obstacles, load_track
+
+    spielberg = load_track(None)
+    shipped = default_obstacles(spielberg)
+    assert [o.s_m for o in shipped] == [300.0, 1200.0, 2150.0, 4000.0]
+    for o in shipped:
+        assert -spielberg.width_right(o.s_m) < o.n_m - o.radius_m and o.n_m + o.radius_m < spielberg.width_left(o.s_m)
+    monza = load_track("Monza")
+    spread = default_obstacles(monza, count=3)
+    assert [o.n_m for o in spread] == [0.0, 0.0, 0.0] and spread[0].s_m == 300.0
+    assert spread[-1].s_m < monza.length_m and np.all(np.diff([o.s_m for o in spread]) > 1000.0)
 
 
 def test_drive_on_a_wet_road_brakes_for_turn_1_within_its_grip(tmp_path):
