@@ -208,6 +208,20 @@ def _locate(config: DriveConfig, state: LoopState) -> tuple[LoopState, float, fl
     return dataclasses.replace(state, s_unwrapped_m=state.s_unwrapped_m + ds, s_wrapped_m=s_w), n, xi
 
 
+COURSE_RATE_WINDOW = 5
+"""Track checks (10 ms apart) the measured course rate is differenced over: 50 ms."""
+
+
+def _course_rate(state: LoopState) -> float | None:
+    """The velocity vector's turn rate over the last 50 ms, rad/s (None before the first period)."""
+    if not state.logs or len(state.logs[-1].check_states) <= COURSE_RATE_WINDOW:
+        return None
+    c = state.logs[-1].check_states
+    a, b = c[-1 - COURSE_RATE_WINDOW], c[-1]
+    chi = [float(x[IPSI] + np.arctan2(x[IVY], max(x[IVX], 0.1))) for x in (a, b)]
+    return float(wrap_angle(chi[1] - chi[0])) / (COURSE_RATE_WINDOW * CHECK_EVERY_STEPS * DT_S)
+
+
 def _call_planner(config: DriveConfig, state: LoopState, n_now: float, xi: float):
     """(plan or None, wall-clock compute time s, error text or ""): a planner exception is caught
     (a planner bug must not kill the run: it is counted and reported)."""
@@ -219,6 +233,7 @@ def _call_planner(config: DriveConfig, state: LoopState, n_now: float, xi: float
         vx_mps=float(plant[IVX]),
         vy_mps=float(plant[IVY]),
         yaw_rate_radps=float(plant[IYAW]),
+        course_rate_radps=_course_rate(state),
     )
     t0 = time.perf_counter()
     plan, error = None, ""

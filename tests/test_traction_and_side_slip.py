@@ -106,6 +106,28 @@ def test_a_sliding_car_is_planned_from_its_velocity_vector(ring_planner):
     assert x0[3] == pytest.approx(math.hypot(vx, vy))  # the speed
     assert x0[4] == 0.0
     assert x0[5] == 0.25  # the yaw rate as measured
+    # the side-slip growing at 0.05 rad/s: the path turns at 0.20 rad/s, and the plan starts from that
+    x0 = ring_planner._x0(PlannerState(s_m=10.0, n_m=0.5, xi_rad=0.1, vx_mps=vx, vy_mps=vy, yaw_rate_radps=0.25,
+                                       course_rate_radps=0.20))
+    assert x0[5] == 0.20
+
+
+def test_the_loop_measures_the_turn_rate_of_the_velocity_vector():
+    """The closed loop hands the planner the course rate: heading plus side-slip, differenced over
+    the last 50 ms of the plant's 10 ms checks. A body yawing at 0.3 rad/s while its side-slip
+    falls at 0.1 rad/s moves along a path turning at 0.2 rad/s."""
+    from nearlimits.core.drive_loop import LoopState, PeriodLog, _course_rate
+    from nearlimits.core.model import IPSI, IVX, IVY, STATE_SIZE
+
+    t = np.arange(1, 11) * 0.01
+    states = np.zeros((10, STATE_SIZE))
+    states[:, IPSI] = 0.3 * t
+    beta = 0.05 - 0.1 * t
+    states[:, IVX], states[:, IVY] = 20.0 * np.cos(beta), 20.0 * np.sin(beta)
+    log = PeriodLog(states=states[:0], controls=np.zeros((0, 3)), t_s=t[:0], check_states=states, ay_mps2=t[:0])
+    loop = LoopState(plant=states[-1], integral=0.0, logs=(log,))
+    assert _course_rate(loop) == pytest.approx(0.2, abs=1e-9)
+    assert _course_rate(LoopState(plant=states[-1], integral=0.0)) is None  # nothing measured yet
 
 
 def test_plans_do_not_crab_for_speed(ring_planner):

@@ -42,6 +42,8 @@ class PlannerState:
     """Body-frame lateral velocity, m/s."""
     yaw_rate_radps: float
     """Yaw rate, rad/s."""
+    course_rate_radps: float | None = None
+    """Turn rate of the velocity vector (yaw rate plus the side-slip's rate), rad/s; None: unknown."""
 
 
 @dataclasses.dataclass(frozen=True)

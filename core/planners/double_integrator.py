@@ -28,8 +28,11 @@ The measured state and the side-slip (documented choices, figures in docs/near-l
   which no car does. The default ``vy_ratio_max`` is 0.05 (3 deg), which leaves at most
   sqrt(1 + 0.05^2) - 1 = 0.12 % of such speed; 0 leaves none but made the solves 4.5x slower.
 - The plan starts from the car's velocity vector: heading xi + atan(v_y / v_x) (the course angle),
-  speed sqrt(v_x^2 + v_y^2), v_y = 0. The model has no side-slip dynamics, so the plant's body
-  side-slip at the limit, read as the model's v_y, only made each plan spend lateral grip undoing it.
+  speed sqrt(v_x^2 + v_y^2), v_y = 0, and the vector's turn rate as the yaw rate when the state
+  has it (``PlannerState.course_rate_radps``; else the yaw rate). The model has no side-slip
+  dynamics, so the plant's body side-slip at the limit, read as the model's v_y, only made each
+  plan spend lateral grip undoing it; and while the side-slip changes (a direction change under
+  braking: yaw rate -0.26 rad/s, path turning at -0.03) the body's yaw rate is not the path's.
 
 Consistency with the car (documented choices):
 - ``straight_braking_mps2`` (default: ``core.tracking.braking_capability(vehicle)``, 7.3 m/s^2
@@ -213,8 +216,9 @@ class DoubleIntegratorPlanner(FrenetMPC):
         # the car's velocity vector, not its body axis (module doc: "the measured state")
         course = state.xi_rad + math.atan2(state.vy_mps, max(state.vx_mps, 1e-6))
         speed = math.hypot(state.vx_mps, state.vy_mps)
-        return np.array([state.s_m, state.n_m, course, max(speed, self.vx_min_mps), 0.0, state.yaw_rate_radps],
-                        dtype=float)
+        # v_y = 0: the model's yaw rate is its path's turn rate, the velocity vector's when measured
+        r = state.yaw_rate_radps if state.course_rate_radps is None else state.course_rate_radps
+        return np.array([state.s_m, state.n_m, course, max(speed, self.vx_min_mps), 0.0, r], dtype=float)
 
     def _cold_state_fill(self, X: np.ndarray, v: np.ndarray) -> None:
         X[1:, 3] = v[1:]
