@@ -45,7 +45,7 @@ from .planners import make_planner
 from .planners.base import Obstacle
 from .replay import replay_dict
 from .track import Track
-from .tracking import TrackingGains, braking_capability, understeer_gradient
+from .tracking import TrackingGains, braking_capability, drive_capability, understeer_gradient
 from .vehicle import VehicleParams, berline
 
 WAIT_SOLVE_TIME_S = 30.0
@@ -158,6 +158,7 @@ def configure(
         wait_for_planner=wait_for_planner,
         k_us=float(understeer_gradient(vehicle)),
         brake_cap_mps2=round(float(braking_capability(vehicle, mu)), 3),
+        drive_cap_mps2=round(float(drive_capability(vehicle, gains.friction_estimate * mu)), 3),
     )
 
 

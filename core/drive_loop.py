@@ -66,7 +66,9 @@ class DriveConfig:
     k_us: float
     """The vehicle's linear understeer gradient, rad per (m/s^2)."""
     brake_cap_mps2: float
-    """Straight-line deceleration the tracking controller plans with, m/s^2."""
+    """Straight-line deceleration the tracking controller plans with on this road, m/s^2."""
+    drive_cap_mps2: float
+    """Straight-line acceleration the car's drive gives on this road (load transfer), m/s^2."""
 
     @property
     def period_s(self) -> float:
@@ -296,6 +298,7 @@ def _simulate_period(config: DriveConfig, state: LoopState) -> LoopState:
         DT_S,
         REF_DT_S,
         config.brake_cap_mps2,
+        config.drive_cap_mps2,
     )
     states, controls, logs = np.asarray(states), np.asarray(controls), np.asarray(logs)
     if not (np.all(np.isfinite(states)) and np.all(np.isfinite(logs))):

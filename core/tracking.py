@@ -292,29 +292,31 @@ def control_law(
     ref,
     integral,
     mu_dt,
-    ref_dt_s: float = 0.01,
-    brake_cap_mps2: float = 7.0,
-    k_beta: float = 0.0,
-    slip_tables=None,
-    us_table=None,
-    road_mu=1.0,
+    ref_dt_s: float,
+    brake_cap_mps2,
+    k_beta: float,
+    slip_tables,
+    us_table,
+    road_mu,
+    drive_cap_mps2,
 ):
     """One evaluation of the controller: returns (control (3,), new integral, diagnostics (2,) = e, e_chi).
 
     ``mu_dt`` = controller period dt (s) for the integral; ``ref_dt_s`` the time spacing of the
     reference samples (s), used for the feedforward's preview. ``slip_tables``: the output of
     :func:`axle_slip_tables` (nonlinear steady-state slips); None uses the linear car
-    (``k_us``, ``k_beta``).
+    (``k_us``, ``k_beta``). ``road_mu``, ``brake_cap_mps2`` and ``drive_cap_mps2``: the road's
+    friction coefficient and the car's straight-line braking and drive on it (m/s^2).
     """
     (xr, yr, hr, kappa, v_ref, ax_ref, dist), kappa_ff = reference_point(gains, ref, state[IX], state[IY], ref_dt_s)
     e, e_chi = tracking_errors(vehicle, gains, state, xr, yr, hr, kappa, k_beta, slip_tables)
     vx = state[IVX]
     a_cmd = acceleration_command(gains, ref, vx, v_ref, ax_ref, dist, brake_cap_mps2, road_mu)
-    a_load = load_acceleration(vehicle, gains, a_cmd, brake_cap_mps2)
+    a_load = load_acceleration(a_cmd, brake_cap_mps2, drive_cap_mps2)
     delta, integral = steering(
         vehicle, gains, k_us, state, kappa, kappa_ff, e, e_chi, integral, mu_dt, slip_tables, us_table, a_load
     )
-    ff, fr, fyf = axle_forces(vehicle, gains, vx, kappa, a_cmd, brake_cap_mps2, road_mu)
+    ff, fr, fyf = axle_forces(vehicle, gains, vx, kappa, a_cmd, brake_cap_mps2, road_mu, drive_cap_mps2)
     t_f, t_r = wheel_torques(vehicle, gains, state, delta, ff, fr, fyf, a_cmd)
     return jnp.stack([t_f, t_r, delta]), integral, jnp.stack([e, e_chi])
 
@@ -338,12 +340,16 @@ def run_period(
     dt_s: float = 1e-3,
     ref_dt_s: float = 0.01,
     brake_cap_mps2: float = 7.0,
+    drive_cap_mps2: float | None = None,
 ):
     """Integrate the plant n_steps of dt_s (s) with the controller in the loop (both at dt_s).
 
     Returns (final state, final integral, states (n_steps, 14) after each step, controls
     (n_steps, 3) applied during each step, logs (n_steps, 4) in LOG_FIELDS order: lateral and
     course errors at the start of the step, physical body-frame CoM accelerations during it).
+    ``brake_cap_mps2`` and ``drive_cap_mps2``: the car's straight-line braking and drive
+    capabilities on this road, m/s^2 (:func:`braking_capability`, :func:`drive_capability` at
+    ``gains.friction_estimate`` times mu; None: the drive capability at mu = 1).
     """
     with jax.ensure_compile_time_eval():  # a constant of the vehicle, not traced
         k_beta = side_slip_gradient(vehicle)
@@ -353,11 +359,15 @@ def run_period(
     mu = jnp.asarray(mu, state0.dtype)
     # traced like mu (it depends on mu): a drive on another road reuses the compiled period
     brake_cap_mps2 = jnp.asarray(brake_cap_mps2, state0.dtype)
+    if drive_cap_mps2 is None:
+        drive_cap_mps2 = drive_capability(vehicle, gains.friction_estimate)
+    drive_cap_mps2 = jnp.asarray(drive_cap_mps2, state0.dtype)
 
     def body(carry, _):
         s, integ = carry
         u, integ, diag = control_law(
-            vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta, slip_tables, us_table, mu
+            vehicle, gains, k_us, s, ref, integ, dt_s, ref_dt_s, brake_cap_mps2, k_beta, slip_tables, us_table, mu,
+            drive_cap_mps2,
         )
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]

@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING
 import jax.numpy as jnp
 
 from .model import IOMEGA, IVX, IVY, IYAW
-from .tracking_calibration import drive_capability
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
 if TYPE_CHECKING:  # the gains are defined beside the controller that imports this module
@@ -38,17 +37,20 @@ def acceleration_command(gains: TrackingGains, ref, vx, v_ref, ax_ref, dist, bra
     return jnp.where(vx > v_allow, jnp.minimum(a_cmd, -brake_cap_mps2 - gains.speed_gain_1ps * (vx - v_allow)), a_cmd)
 
 
-def load_acceleration(vehicle: VehicleParams, gains: TrackingGains, a_cmd, brake_cap_mps2: float):
+def load_acceleration(a_cmd, brake_cap_mps2, drive_cap_mps2):
     """The longitudinal acceleration the load transfer is estimated from, m/s^2: the demand clipped
-    to what the car can reach (its braking capability and :func:`drive_capability`). Far behind its
-    plan the demand reached ~26 m/s^2, which put all the load on one axle (no drive for the berline)."""
-    return jnp.clip(a_cmd, -brake_cap_mps2, drive_capability(vehicle, gains.friction_estimate))
+    to what the car can reach on this road (its braking and drive capabilities,
+    :func:`braking_capability` and :func:`drive_capability` at the road's mu). Far behind its plan
+    the demand reached ~26 m/s^2, which put all the load on one axle (no drive for the berline)."""
+    return jnp.clip(a_cmd, -brake_cap_mps2, drive_cap_mps2)
 
 
-def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, brake_cap_mps2: float = 7.0,
-                road_mu=1.0):
+def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, brake_cap_mps2, road_mu,
+                drive_cap_mps2):
     """Longitudinal forces (front, rear, N) that deliver ``a_cmd`` against drag and rolling
-    resistance, and the front axle's lateral force (N) the turn needs.
+    resistance, and the front axle's lateral force (N) the turn needs. ``brake_cap_mps2`` and
+    ``drive_cap_mps2`` are the car's straight-line capabilities on this road (m/s^2, positive),
+    ``road_mu`` its friction coefficient.
 
     Each axle is capped by what its tires can still transmit beside the lateral force they carry
     (friction circle at ``gains.friction_estimate`` times ``road_mu`` with a 0.9 margin; drive only inside
@@ -64,7 +66,7 @@ def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, 
     f_total = m * a_cmd + drag + rolling  # body-frame force the tires must give, N
     fyf = m * ay_est * vehicle.lr_m / L  # front axle lateral force the turn needs, N
     fyr = m * ay_est * vehicle.lf_m / L
-    a_load = load_acceleration(vehicle, gains, a_cmd, brake_cap_mps2)
+    a_load = load_acceleration(a_cmd, brake_cap_mps2, drive_cap_mps2)
     fzf = m * (g * vehicle.lr_m - h * a_load) / L
     fzr = m * (g * vehicle.lf_m + h * a_load) / L
     mu_e = gains.friction_estimate * road_mu

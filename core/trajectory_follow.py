@@ -22,7 +22,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from .model import IPSI, IVX, IX, IY, IYAW, STATE_SIZE
-from .tracking import Reference, TrackingGains, braking_capability, run_period, understeer_gradient
+from .tracking import Reference, TrackingGains, braking_capability, drive_capability, run_period, understeer_gradient
 from .trajectory_path import Trajectory
 from .vehicle import VehicleParams
 
@@ -148,6 +148,7 @@ def simulate(
     goal = traj.length_m if traj.closed else float(traj.s_m[-1])
     k_us = float(understeer_gradient(vehicle))
     brake_cap = round(float(braking_capability(vehicle, mu)), 3)
+    drive_cap = round(float(drive_capability(vehicle, gains.friction_estimate * mu)), 3)
     state = start_state(vehicle, traj)
     integral = jnp.asarray(0.0, jnp.float64)
     mu_j = jnp.asarray(mu, jnp.float64)
@@ -179,6 +180,7 @@ def simulate(
             DT_S,
             REF_DT_S,
             brake_cap,
+            drive_cap,
         )
         states, controls, logs = np.asarray(states), np.asarray(controls), np.asarray(logs)
         if not (np.all(np.isfinite(states)) and np.all(np.isfinite(logs))):

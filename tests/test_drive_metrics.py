@@ -68,7 +68,7 @@ def scripted_run(track, planner, speed_mps, n_m, laps=1, lap_marks_s=None, mu=1.
         track=track, vehicle=berline(), planner=planner, planner_name="scripted", laps=laps, distance_m=None,
         goal_m=laps * L, start_s_m=s0_m, start_speed_mps=speed_mps, mu=mu, max_time_s=1e5, replan_hz=10.0,
         n_steps=100, replay_every=20, obstacles=(), gains=TrackingGains(), wait_for_planner=True, k_us=0.0,
-        brake_cap_mps2=7.0,
+        brake_cap_mps2=7.0, drive_cap_mps2=4.0,
     )  # fmt: skip
     marks = tuple(lap_marks_s) if lap_marks_s is not None else tuple(L * (k + 1) / speed_mps for k in range(laps))
     state = LoopState(

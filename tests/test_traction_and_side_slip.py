@@ -15,7 +15,12 @@ from nearlimits.core.planners import PlannerState, make_planner
 from nearlimits.core.planners.viability import ellipse_speed_profile
 from nearlimits.core.speed_profile import ax_interval, grip_limits, qss_speed_profile, traction_bound
 from nearlimits.core.track import Track
-from nearlimits.core.tracking import TrackingGains, cornering_drive_limit
+from nearlimits.core.tracking import (
+    TrackingGains,
+    braking_capability,
+    cornering_drive_limit,
+    drive_capability,
+)
 from nearlimits.core.vehicle import GRAVITY_MPS2, berline
 from nearlimits.storage.files import data_path
 
@@ -171,8 +176,29 @@ def test_the_controller_drives_within_the_road_it_is_on(mu):
 
     def front_drive(ay):
         ff, _fr, _fyf = axle_forces(car, gains, jnp.float64(vx), jnp.float64(ay / vx**2), jnp.float64(4.0),
-                                    7.0, road_mu=mu)
+                                    braking_capability(car, mu), mu, drive_capability(car, mu))
         return float(ff)
 
     assert front_drive(0.5 * a_d) > 0.2 * car.mass_kg * 4.0
     assert front_drive(1.02 * a_d) <= 0.0
+
+
+@pytest.mark.parametrize("mu", [0.6, 0.45])
+def test_full_throttle_drive_is_sized_on_the_load_of_the_road(mu):
+    """Far behind its plan the controller asks ~26 m/s^2; the front-driven berline's axle load is
+    then estimated at the acceleration the car reaches on this road, so the drive it is given is
+    k_d mu F_zf with F_zf = M (g l_r - h a_drive(mu)) / L, straight ahead (grip, not the motor,
+    limits it on these roads). With the dry road's a_drive the front load came out 410-660 N low
+    and the drive 4-7 % short."""
+    import jax.numpy as jnp
+
+    from nearlimits.core.tracking_longitudinal import axle_forces
+
+    car, gains = berline(), TrackingGains()
+    a_drive = drive_capability(car, mu)
+    ff, fr, _ = axle_forces(car, gains, jnp.float64(20.0), jnp.float64(0.0), jnp.float64(26.0),
+                            braking_capability(car, mu), mu, a_drive)
+    fzf = car.mass_kg * (GRAVITY_MPS2 * car.lr_m - car.cog_height_m * a_drive) / car.wheelbase_m
+    assert gains.drive_friction_share * mu * fzf < 2.0 * car.torque_front_max_nm / car.wheel_radius_m
+    assert float(ff) == pytest.approx(gains.drive_friction_share * mu * fzf, rel=1e-6)
+    assert float(fr) == 0.0  # no motor on the rear axle
