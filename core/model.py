@@ -315,6 +315,10 @@ def step(vehicle: VehicleParams, state, control, mu, dt: float = 1e-3, substeps:
     control = jnp.asarray(control, state.dtype)
     mu = jnp.asarray(mu, state.dtype)
     if state.ndim == 1 and control.ndim == 1 and mu.ndim == 0:
+        if not any(isinstance(x, jax.core.Tracer) for x in (state, control, mu)):
+            # Called eagerly (a Python loop over steps): the wrappers below would retrace the
+            # model on every call (~0.9 s a step); the jitted step is traced and compiled once.
+            return _single_step_jit(vehicle, dt, substeps)(state, control, mu)
         # One state: route through the vmap-aware wrapper so that jax.vmap(step) runs batched.
         return _single_step(vehicle, dt, substeps)(state, control, mu)
     return _fields_last(_step_t(vehicle, _fields_first(state), _fields_first(control), mu, dt, substeps))
@@ -355,6 +359,13 @@ def _single_step(vehicle: VehicleParams, dt: float, substeps: int | None):
         return jax.jvp(plain, primals, tangents)
 
     return f
+
+
+@functools.lru_cache(maxsize=64)
+def _single_step_jit(vehicle: VehicleParams, dt: float, substeps: int | None):
+    """The single-state step compiled, for eager calls (inside a transformation :func:`step` uses
+    :func:`_single_step` itself: its vmap and jvp rules then apply)."""
+    return jax.jit(_single_step(vehicle, dt, substeps))
 
 
 def initial_state(vehicle: VehicleParams, vx_mps: float, vy_mps: float = 0.0, dtype=jnp.float32):

@@ -80,23 +80,27 @@ def test_derivatives_fast_vs_exact_on_sampled_states(dtype, tol):
     assert np.max(np.abs(np.asarray(fast)[:, rows] - np.asarray(exact)[:, rows])) < tol
 
 
-def test_batched_vmapped_and_single_state_steps_agree():
-    """The three ways to call step (batch array, jax.vmap, one state at a time) give one answer."""
+def test_batched_vmapped_and_single_state_steps_agree(monkeypatch):
+    """The three ways to call step (batch array, jax.vmap, one state at a time) give one answer,
+    and a Python loop of single-state calls traces the model once, not once a call (0.9 s each)."""
     state0 = model.initial_state(VEHICLE, 15.0, 0.6, jnp.float64)
     controls = jnp.asarray(CONTROLS[:8], jnp.float64)
     batch = jnp.broadcast_to(state0, (8, model.STATE_SIZE))
     batched = model.step(VEHICLE, batch, controls, 0.8, DT, 2)
     vmapped = jax.vmap(lambda u: model.step(VEHICLE, state0, u, 0.8, DT, 2))(controls)
-    single = np.stack([np.asarray(model.step(VEHICLE, state0, u, 0.8, DT, 2)) for u in controls])
+    single = [np.asarray(model.step(VEHICLE, state0, controls[0], 0.8, DT, 2))]
+    traces = []
+    kernel = model._step_t
+    monkeypatch.setattr(model, "_step_t", lambda *args: traces.append(1) or kernel(*args))
+    single = np.stack(single + [np.asarray(model.step(VEHICLE, state0, u, 0.8, DT, 2)) for u in controls[1:]])
+    monkeypatch.undo()
+    assert traces == []
     np.testing.assert_allclose(np.asarray(vmapped), np.asarray(batched), rtol=0, atol=1e-12)
     np.testing.assert_allclose(single, np.asarray(batched), rtol=0, atol=1e-12)
     # Adaptive sub-steps: each state of a batch keeps its own count (a slow and a fast one).
     mixed = jnp.stack([model.initial_state(VEHICLE, 1.0, 0.0, jnp.float64), state0])
     adaptive = model.step(VEHICLE, mixed, controls[:2], 1.0, DT, None)
-    # One state at a time through one jitted single-state step: called eagerly, each call would
-    # retrace it and compile its sub-step while-loop again (5-10 s a call on 2 shared cores).
-    single_adaptive = jax.jit(lambda s, u: model.step(VEHICLE, s, u, 1.0, DT, None))
-    one_by_one = np.stack([np.asarray(single_adaptive(mixed[i], controls[i])) for i in range(2)])
+    one_by_one = np.stack([np.asarray(model.step(VEHICLE, mixed[i], controls[i], 1.0, DT, None)) for i in range(2)])
     np.testing.assert_allclose(np.asarray(adaptive), one_by_one, rtol=0, atol=1e-12)
 
 
