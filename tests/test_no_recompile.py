@@ -7,7 +7,7 @@ log (``jax_log_compiles``) records no "Compiling" line.
 
 Real physics (the 9-DoF sampler) at a small chunk (128 samples instead of the viewer's 2,000: the
 same rule, every chunk one compiled shape, at a sixteenth of the cost). Cost: three compiles in the
-warm-up (or loads from the persistent cache), then ~15k rollouts: about 40-80 s on 2 shared cores.
+warm-up (or loads from the persistent cache), then ~11k rollouts: about 20-40 s on 2 shared cores.
 """
 
 from __future__ import annotations
@@ -72,7 +72,9 @@ def test_twenty_slider_moves_compile_nothing_after_the_warm_up(compile_log):
         vx = float(rng.choice(np.arange(lo, hi + 0.5 * step, step)))
         vy = float(np.round(rng.uniform(-0.5, 0.5) * min(4.0, vx), 1))
         mu = float(rng.choice(np.arange(0.2, 1.2001, 0.05)).round(2))
-        chunks = int(rng.choice([1, 2, 3, 5, 8, 25] if i % 7 else [25]))
+        # the full view (25 chunks) once: every chunk is the same compiled shape, so more of them
+        # would check nothing new and cost half the test's time
+        chunks = 25 if i == 0 else int(rng.choice([1, 2, 3, 5, 8]))
         vehicle = {4: renamed, 2: heavier}.get(i % 5, car)
         query = EnvelopeQuery(vehicle, vx, vy, mu, chunks * CHUNK)
         result = envelopes.progressive(query, CHUNK)
