@@ -286,6 +286,18 @@ class Track:
         d1x, d1y, d2x, d2y = self._sx(s, 1), self._sy(s, 1), self._sx(s, 2), self._sy(s, 2)
         return (d1x * d2y - d1y * d2x) / np.hypot(d1x, d1y) ** 3
 
+    def frenet_pinch(self) -> tuple[float, float]:
+        """(largest kappa w over the lap with w the inside edge's offset, the s where it is, m): how
+        near the inside edge comes to the centreline's centre of curvature. The planners' Frenet
+        dynamics divide by the metric 1 - n kappa, which is 1 - kappa w at the inside edge: at 0.5
+        every error of their curvature model is doubled there, at 1 the frame is singular (widths
+        that would fold are clipped by the loader, see ``notes``). On a 0.5 m grid."""
+        s = np.arange(0.0, self.length_m, 0.5)
+        kappa = self.curvature(s)
+        pinch = np.abs(kappa) * np.where(kappa > 0.0, self.width_left(s), self.width_right(s))
+        i = int(np.argmax(pinch))
+        return float(pinch[i]), float(s[i])
+
     def width_left(self, s_m):
         """Left width at s, m (linear between samples)."""
         return self._interp(self.w_left_m, s_m)

@@ -221,6 +221,12 @@ class TrackDetail(BaseModel):
     w_right_m: list[float]
     left_edge: list[list[float]] = Field(..., description="(k, 2) X, Y of the left edge, m.")
     right_edge: list[list[float]] = Field(..., description="(k, 2) X, Y of the right edge, m.")
+    frenet_pinch: float = Field(
+        ...,
+        description="Largest |curvature| x inside width over the lap: the planners' Frenet metric is 1 - this at the "
+        "inside edge (0.5 doubles their curvature errors there, 1 is singular).",
+    )
+    frenet_pinch_s_m: float = Field(..., description="Arc length where frenet_pinch is reached, m.")
 
 
 # ---------------------------------------------------------------- jobs

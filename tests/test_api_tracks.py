@@ -44,6 +44,8 @@ def test_track_detail_edges_sit_at_the_stated_widths(client):
     np.testing.assert_allclose(np.hypot(left[:, 0] - x, left[:, 1] - y), d["w_left_m"], rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(np.hypot(right[:, 0] - x, right[:, 1] - y), d["w_right_m"], rtol=1e-6, atol=1e-6)
     assert d["s_m"][0] == 0.0 and d["s_m"][-1] < d["length_m"]
+    # how near the inside edge comes to the Frenet frame's singularity: Remus
+    assert 0.6 < d["frenet_pinch"] < 0.75 and 1380.0 < d["frenet_pinch_s_m"] < 1420.0
 
 
 @pytest.mark.parametrize("track_id, status", [("nowhere", 404), ("..%2F..%2Fetc%2Fpasswd", 422), ("UPPER", 422)])

@@ -87,6 +87,19 @@ def test_circle_geometry_is_exact():
     assert np.allclose(np.angle(np.exp(1j * (fd - tr.heading(s)))), 0.0, atol=1e-6)
 
 
+def test_frenet_pinch_is_the_inside_width_over_the_radius(circuits):
+    """kappa w at the inside edge: on a left-turning circle of R = 60 m the left edge is inside, so
+    12 m on the left is 0.2 and 12 m on the right (outside) leaves the left's 5 m: 0.083. Spielberg's
+    Remus hairpin (centreline R = 7.6 m, inside edge 5.2 m away) is the real-world case the
+    planners struggle with (docs/near-limit-laps.md)."""
+    wide_inside = parse_tum_csv(circle_csv(radius=60.0, w_left=12.0, w_right=5.0), "circle", smoothing_m=0.0)
+    wide_outside = parse_tum_csv(circle_csv(radius=60.0, w_left=5.0, w_right=12.0), "circle", smoothing_m=0.0)
+    assert wide_inside.frenet_pinch()[0] == pytest.approx(12.0 / 60.0, rel=3e-3)
+    assert wide_outside.frenet_pinch()[0] == pytest.approx(5.0 / 60.0, rel=3e-3)
+    pinch, s_m = circuits["Spielberg"].frenet_pinch()
+    assert 0.6 < pinch < 0.75 and 1380.0 < s_m < 1420.0
+
+
 def test_heading_derivative_is_curvature_on_a_real_circuit(circuits):
     tr = circuits["Spielberg"]
     s = np.linspace(5.0, tr.length_m - 5.0, 500)

@@ -22,6 +22,7 @@ _PRINTABLE = re.compile(r"[^\w .()+-]")
 
 def _detail(track_id: str, name: str, source: str, track) -> bytes:
     """The TrackDetail JSON of a track, encoded once (run it in a worker thread)."""
+    pinch, pinch_s = track.frenet_pinch()
     body = dict(
         id=track_id,
         name=name,
@@ -35,6 +36,8 @@ def _detail(track_id: str, name: str, source: str, track) -> bytes:
         w_right_m=track.w_right_m.tolist(),
         left_edge=track.left_edge.tolist(),
         right_edge=track.right_edge.tolist(),
+        frenet_pinch=round(pinch, 4),
+        frenet_pinch_s_m=round(pinch_s, 1),
     )
     return json.dumps(body, allow_nan=False, separators=(",", ":")).encode()
 
