@@ -45,7 +45,7 @@ from .planners import make_planner
 from .planners.base import Obstacle
 from .replay import replay_dict
 from .track import Track
-from .tracking import TrackingGains, braking_capability, drive_capability, understeer_gradient
+from .tracking import TrackingGains, road_capabilities, understeer_gradient
 from .vehicle import VehicleParams, berline
 
 WAIT_SOLVE_TIME_S = 30.0
@@ -133,6 +133,7 @@ def configure(
     replay_hz = check_number("replay_hz", replay_hz, 1.0, 1000.0, "Hz")
     obstacles = _check_obstacles(obstacles)
     gains = gains or TrackingGains()
+    brake_cap, drive_cap = road_capabilities(vehicle, mu, gains.friction_estimate)
     planner_obj = _build_planner(planner, track, vehicle, approximation, planner_options, wait_for_planner, mu)
     if hasattr(planner_obj, "prepare"):
         # build the NLP variants these obstacles need before the clock runs (built on first need
@@ -157,8 +158,8 @@ def configure(
         gains=gains,
         wait_for_planner=wait_for_planner,
         k_us=float(understeer_gradient(vehicle)),
-        brake_cap_mps2=round(float(braking_capability(vehicle, mu)), 3),
-        drive_cap_mps2=round(float(drive_capability(vehicle, gains.friction_estimate * mu)), 3),
+        brake_cap_mps2=brake_cap,
+        drive_cap_mps2=drive_cap,
     )
 
 

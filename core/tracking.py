@@ -56,6 +56,7 @@ from .tracking_calibration import (
     braking_capability,
     drive_capability,
     dynamic_understeer_table,
+    road_capabilities,
     side_slip_gradient,
     understeer_gradient,
 )
@@ -397,6 +398,7 @@ __all__ = [
     "load_acceleration",
     "reference_from_samples",
     "reference_point",
+    "road_capabilities",
     "run_period",
     "side_slip_gradient",
     "steering",

@@ -65,6 +65,14 @@ def drive_capability(vehicle: VehicleParams, mu: float = 1.0) -> float:
     return a
 
 
+def road_capabilities(vehicle: VehicleParams, mu: float, friction_estimate: float = 1.0) -> tuple[float, float]:
+    """(braking, drive) straight-line capabilities the tracking controller uses on a road of
+    friction ``mu``, m/s^2, to the mm/s^2: :func:`braking_capability` at mu and
+    :func:`drive_capability` at ``friction_estimate`` (``TrackingGains.friction_estimate``) times mu."""
+    return (round(float(braking_capability(vehicle, mu)), 3),
+            round(float(drive_capability(vehicle, friction_estimate * mu)), 3))
+
+
 UNDERSTEER_TABLE_POINTS = 25
 """Points of the dynamic understeer-gradient table (see :func:`dynamic_understeer_table`)."""
 
@@ -149,6 +157,7 @@ __all__ = [
     "braking_capability",
     "drive_capability",
     "dynamic_understeer_table",
+    "road_capabilities",
     "side_slip_gradient",
     "understeer_gradient",
 ]

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from .model import IPSI, IVX, IX, IY, IYAW, STATE_SIZE
-from .tracking import Reference, TrackingGains, braking_capability, drive_capability, run_period, understeer_gradient
+from .tracking import Reference, TrackingGains, road_capabilities, run_period, understeer_gradient
 from .trajectory_path import Trajectory
 from .vehicle import VehicleParams
 
@@ -147,8 +147,7 @@ def simulate(
     width = min(width, n_ref)
     goal = traj.length_m if traj.closed else float(traj.s_m[-1])
     k_us = float(understeer_gradient(vehicle))
-    brake_cap = round(float(braking_capability(vehicle, mu)), 3)
-    drive_cap = round(float(drive_capability(vehicle, gains.friction_estimate * mu)), 3)
+    brake_cap, drive_cap = road_capabilities(vehicle, mu, gains.friction_estimate)
     state = start_state(vehicle, traj)
     integral = jnp.asarray(0.0, jnp.float64)
     mu_j = jnp.asarray(mu, jnp.float64)
