@@ -53,8 +53,8 @@ import numpy as np
 
 from ._errors import ParameterError, check_number
 from ._parallel import batched_map
+from ._traced_params import STRUCTURAL_TIRE_FIELDS, compile_key, parameter_vector, traced_vehicle
 from .model import MAX_SUBSTEPS, V_STOP_MPS, check_speeds, initial_state, step_fields, substeps_for_speed
-from .tire import TireParams
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
 MU_RANGE = (0.05, 1.5)
@@ -168,52 +168,6 @@ def substep_speeds(vehicle: VehicleParams, speeds_mps, horizon_s: float = 0.1, d
     return found
 
 
-STRUCTURAL_TIRE_FIELDS = ("pEx4", "pEy3", "pKy4", "rEx1", "rEx2", "rEy1", "rEy2")
-"""Tire coefficients the Magic Formula code branches on (a zero term dropped, pKy4 == 2's exact
-identity): they stay compile-time constants and enter the compile key."""
-_VEHICLE_FIELDS = tuple(
-    f.name for f in dataclasses.fields(VehicleParams) if f.name not in ("name", "mirror_right_tires", "tire")
-)
-_TIRE_FIELDS = tuple(f.name for f in dataclasses.fields(TireParams) if f.name not in STRUCTURAL_TIRE_FIELDS)
-
-
-def compile_key(vehicle: VehicleParams) -> tuple:
-    """What of a vehicle a compiled sampler depends on: only its structure (mirrored right tires,
-    the :data:`STRUCTURAL_TIRE_FIELDS`). Every other parameter is an input of the program (see
-    :func:`parameter_vector`) and the name is a label: a renamed, re-uploaded or 0.5 kg heavier
-    copy of a vehicle reuses its programs."""
-    return (bool(vehicle.mirror_right_tires),) + tuple(float(getattr(vehicle.tire, n)) for n in STRUCTURAL_TIRE_FIELDS)
-
-
-def parameter_vector(vehicle: VehicleParams) -> np.ndarray:
-    """The vehicle's numeric parameters (vehicle fields, then tire fields not in the key), float64."""
-    return np.array(
-        [getattr(vehicle, n) for n in _VEHICLE_FIELDS] + [getattr(vehicle.tire, n) for n in _TIRE_FIELDS],
-        dtype=np.float64,
-    )
-
-
-class _Traced:
-    """Attribute access to traced parameters: what core.model and core.tire read of a
-    VehicleParams / TireParams, with the numeric fields traced scalars of the program."""
-
-    def __init__(self, values: dict):
-        self.__dict__.update(values)
-
-
-def _traced_vehicle(key: tuple, vec) -> _Traced:
-    """A VehicleParams look-alike whose numeric fields are the entries of the traced ``vec``."""
-    n_v = len(_VEHICLE_FIELDS)
-    tire = dict(zip(_TIRE_FIELDS, (vec[n_v + i] for i in range(len(_TIRE_FIELDS))), strict=True))
-    tire.update(zip(STRUCTURAL_TIRE_FIELDS, key[1:], strict=True))
-    car = _Traced(dict(zip(_VEHICLE_FIELDS, (vec[i] for i in range(n_v)), strict=True)))
-    car.mirror_right_tires, car.tire = key[0], _Traced(tire)
-    # VehicleParams.static_wheel_loads_n, on traced values.
-    w = car.mass_kg * GRAVITY_MPS2 / (2.0 * (car.lf_m + car.lr_m))
-    car.static_wheel_loads_n = (w * car.lr_m, w * car.lr_m, w * car.lf_m, w * car.lf_m)
-    return car
-
-
 @functools.lru_cache(maxsize=64)
 def _row_sampler(key: tuple, substeps: int, dtype: str, n_steps: int, dt_s: float):
     """Row-wise sampler for :func:`batched_map`: (controls (b, 3), state0 (b, 14), vx0 (b,), mu (b,),
@@ -227,7 +181,7 @@ def _row_sampler(key: tuple, substeps: int, dtype: str, n_steps: int, dt_s: floa
 
     def rows(inputs):
         controls, state0, vx0, mu, params = inputs
-        car = _traced_vehicle(key, params[0])  # every row holds the same parameters
+        car = traced_vehicle(key, params[0])  # every row holds the same parameters
         u, s0 = controls.T, state0.T
         # k = 0 contributes nothing: X_0 - v_x0 t_0 = Y_0 = psi_0 = 0.
         xs = (jnp.asarray(weights[1:], jdtype), jnp.asarray(t[1:], jdtype))

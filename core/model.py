@@ -235,18 +235,27 @@ def rk4_step(vehicle: VehicleParams, state, control, mu, dt):
     return _fields_last(s)
 
 
-def _wheel_stiffness_per_speed(vehicle: VehicleParams) -> float:
-    """Bound on |d omega_dot / d omega| * V (1/s * m/s) from the tire's slip stiffness.
+def _wheel_mode_rates(vehicle: VehicleParams, xp=math):
+    """The two stiff rates of the wheel-spin mode: (bound on |d omega_dot / d omega| * V in 1/s * m/s
+    from the tire's slip stiffness, the locked-wheel brake regularisation's rate in 1/s).
 
     d omega_dot / d omega = r_w^2 K_xkappa(F_z) / (I_r V); K_xkappa is taken at 1.5 x the heaviest
-    static load to cover load transfer under braking and cornering.
+    static load to cover load transfer under braking and cornering. ``xp``: ``math`` for a vehicle
+    of floats (Python arithmetic, as the sub-step count is chosen outside a program), ``jnp`` for one
+    whose fields are traced inputs (``core._traced_params``).
     """
+    maximum = max if xp is math else jnp.maximum
     t = vehicle.tire
-    fz = 1.5 * max(vehicle.static_wheel_loads_n)
+    loads = vehicle.static_wheel_loads_n
+    fz = 1.5 * maximum(maximum(loads[0], loads[1]), maximum(loads[2], loads[3]))
     fz0 = t.fz_nominal_n * t.lFzo
     dfz = (fz - fz0) / fz0
-    k = fz * (t.pKx1 + t.pKx2 * dfz) * math.exp(t.pKx3 * dfz) * t.lKx
-    return vehicle.wheel_radius_m**2 * k / vehicle.wheel_inertia_kgm2
+    k = fz * (t.pKx1 + t.pKx2 * dfz) * xp.exp(t.pKx3 * dfz) * t.lKx
+    stiffness = vehicle.wheel_radius_m**2 * k / vehicle.wheel_inertia_kgm2
+    brake = maximum(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (
+        _OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2
+    )
+    return stiffness, brake
 
 
 def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -> int:
@@ -255,12 +264,10 @@ def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -
     Raises ParameterError naming the speed when more than MAX_SUBSTEPS would be needed.
     """
     v = max(abs(v_mps), V_STOP_MPS)
-    brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (
-        _OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2
-    )
+    stiffness, brake = _wheel_mode_rates(vehicle)
     # The brake regularisation is stiff only for a locked wheel, where the tire's slope is nearly
     # flat; the two stiffnesses do not add.
-    lam = max(_wheel_stiffness_per_speed(vehicle) / v, brake)
+    lam = max(stiffness / v, brake)
     n = max(1, math.ceil(lam * dt / _RK4_STABLE))
     if n > MAX_SUBSTEPS:
         raise ParameterError(
@@ -276,10 +283,9 @@ def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -
 def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
     """Field-major kernel of :func:`step`: s (14, *batch)."""
     if substeps is None:
-        lam = _wheel_stiffness_per_speed(vehicle) / jnp.maximum(jnp.abs(s[IVX]), V_STOP_MPS)
-        brake = max(-vehicle.torque_front_min_nm, -vehicle.torque_rear_min_nm) / (
-            _OMEGA_BRAKE_RAD_S * vehicle.wheel_inertia_kgm2
-        )
+        concrete = isinstance(vehicle.mass_kg, (int, float))
+        stiffness, brake = _wheel_mode_rates(vehicle, math if concrete else jnp)
+        lam = stiffness / jnp.maximum(jnp.abs(s[IVX]), V_STOP_MPS)
         n = jnp.clip(jnp.ceil(jnp.maximum(lam, brake) * dt / _RK4_STABLE), 1, MAX_SUBSTEPS).astype(jnp.int32)
         h = dt / n.astype(s.dtype)
         # Each state of a batch takes its own n sub-steps: the loop runs to the largest n and
@@ -293,11 +299,12 @@ def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
     return jnp.where(s[IVX] < V_STOP_MPS, s, new)
 
 
-def step_fields(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int):
+def step_fields(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
     """The batched kernel of :func:`step`, field-major: s (14, *batch), u (3, *batch), mu (*batch),
-    a static sub-step count. For code that keeps its batch field-major between steps (the
-    envelope sampler); ``vehicle`` may be any object with VehicleParams' attributes (plain floats,
-    or traced scalars: the sampler passes the parameters as inputs)."""
+    a static sub-step count (None: from each state's speed, as :func:`step`). For code that keeps
+    its batch field-major between steps (the envelope sampler), or one state (14,) in a program
+    whose vehicle is an input; ``vehicle``'s fields may be plain floats or traced scalars
+    (``core._traced_params``: the sampler and the closed loop pass the parameters as inputs)."""
     return _step_t(vehicle, s, u, mu, dt, substeps)
 
 

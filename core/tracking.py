@@ -46,7 +46,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .model import IPSI, IVX, IVY, IX, IY, IYAW, derivatives, step
+from ._traced_params import (
+    compile_key,
+    dataclass_key,
+    dataclass_vector,
+    parameter_vector,
+    traced_dataclass,
+    traced_vehicle,
+)
+from .model import IPSI, IVX, IVY, IX, IY, IYAW, derivatives, step_fields
 
 # the calibration's names are re-exported: the planners and tests import them from here
 from .tracking_calibration import (
@@ -326,9 +334,11 @@ LOG_FIELDS = ("lateral_error_m", "course_error_rad", "ax_mps2", "ay_mps2")
 """Per-step diagnostics the period integrator returns beside states and controls."""
 
 
-@functools.partial(
-    jax.jit, static_argnames=("vehicle", "gains", "k_us", "n_steps", "dt_s", "ref_dt_s")
-)
+GAINS_STRUCTURE = ("yaw_stabilization", "nonlinear_slip")
+"""The gains' switches: they choose which pieces the controller has, so they select a compiled
+period program; every other gain is an input of it."""
+
+
 def run_period(
     vehicle: VehicleParams,
     gains: TrackingGains,
@@ -348,21 +358,57 @@ def run_period(
     Returns (final state, final integral, states (n_steps, 14) after each step, controls
     (n_steps, 3) applied during each step, logs (n_steps, 4) in LOG_FIELDS order: lateral and
     course errors at the start of the step, physical body-frame CoM accelerations during it).
+    ``k_us``: the understeer gradient the steering uses, rad s^2/m (:func:`understeer_gradient`).
     ``brake_cap_mps2`` and ``drive_cap_mps2``: the car's straight-line braking and drive
     capabilities on this road, m/s^2 (:func:`braking_capability`, :func:`drive_capability` at
     ``gains.friction_estimate`` times mu; None: the drive capability at mu = 1).
+
+    One jitted ``lax.scan`` runs the period. The vehicle's parameters, the gains, ``k_us``, the
+    controller's tables, mu and the capabilities are its inputs, not constants: only the vehicle's
+    structure (``compile_key``), :data:`GAINS_STRUCTURE`, ``n_steps``, the two time steps, the
+    state's dtype and the reference's length select a program, so another car of the same
+    structure, other gains or another road compile nothing new.
     """
-    with jax.ensure_compile_time_eval():  # a constant of the vehicle, not traced
-        k_beta = side_slip_gradient(vehicle)
-        slip_tables = axle_slip_tables(vehicle) if gains.nonlinear_slip else None
-        us_table = dynamic_understeer_table(vehicle) if gains.yaw_stabilization else None
-    ref = jnp.asarray(ref, state0.dtype)
-    mu = jnp.asarray(mu, state0.dtype)
-    # traced like mu (it depends on mu): a drive on another road reuses the compiled period
-    brake_cap_mps2 = jnp.asarray(brake_cap_mps2, state0.dtype)
     if drive_cap_mps2 is None:
         drive_cap_mps2 = drive_capability(vehicle, gains.friction_estimate)
-    drive_cap_mps2 = jnp.asarray(drive_cap_mps2, state0.dtype)
+    return _period_program(
+        compile_key(vehicle),
+        dataclass_key(gains, GAINS_STRUCTURE),
+        int(n_steps),
+        float(dt_s),
+        float(ref_dt_s),
+        parameter_vector(vehicle),
+        dataclass_vector(gains, GAINS_STRUCTURE),
+        _controller_tables(vehicle, gains.nonlinear_slip, gains.yaw_stabilization),
+        (k_us, brake_cap_mps2, drive_cap_mps2),
+        state0,
+        integral0,
+        ref,
+        mu,
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _controller_tables(vehicle: VehicleParams, nonlinear_slip: bool, yaw_stabilization: bool):
+    """What the controller knows of its car, as arrays the period program takes: (side-slip
+    gradient, :func:`axle_slip_tables` or None, :func:`dynamic_understeer_table` or None)."""
+    slip = tuple(np.asarray(t, np.float64) for t in axle_slip_tables(vehicle)) if nonlinear_slip else None
+    us = tuple(np.asarray(t, np.float64) for t in dynamic_understeer_table(vehicle)) if yaw_stabilization else None
+    return np.float64(side_slip_gradient(vehicle)), slip, us
+
+
+@functools.partial(jax.jit, static_argnames=("vehicle_key", "gains_key", "n_steps", "dt_s", "ref_dt_s"))
+def _period_program(
+    vehicle_key, gains_key, n_steps, dt_s, ref_dt_s, params, gains_vec, tables, scalars, state0, integral0, ref, mu
+):
+    """:func:`run_period`'s compiled program: the vehicle and the gains rebuilt from their vectors."""
+    dtype = state0.dtype
+    vehicle = traced_vehicle(vehicle_key, jnp.asarray(params, dtype))
+    gains = traced_dataclass(TrackingGains, GAINS_STRUCTURE, gains_key, jnp.asarray(gains_vec, dtype))
+    k_beta, slip_tables, us_table = jax.tree.map(lambda t: jnp.asarray(t, dtype), tables)
+    k_us, brake_cap_mps2, drive_cap_mps2 = (jnp.asarray(x, dtype) for x in scalars)
+    ref = jnp.asarray(ref, dtype)
+    mu = jnp.asarray(mu, dtype)
 
     def body(carry, _):
         s, integ = carry
@@ -373,11 +419,16 @@ def run_period(
         d = derivatives(vehicle, s, u, mu)
         ax = d[IVX] - s[IYAW] * s[IVY]
         ay = d[IVY] + s[IYAW] * s[IVX]
-        s_next = step(vehicle, s, u, mu, dt_s)
+        s_next = step_fields(vehicle, s, u, mu, dt_s, None)
         return (s_next, integ), (s_next, u, jnp.concatenate([diag, jnp.stack([ax, ay])]))
 
     (s_end, integ_end), (states, controls, logs) = jax.lax.scan(body, (state0, integral0), None, length=n_steps)
     return s_end, integ_end, states, controls, logs
+
+
+def compiled_period_programs() -> int:
+    """How many period programs this process has compiled (each distinct structure, length, dtype)."""
+    return _period_program._cache_size()
 
 
 __all__ = [
@@ -390,6 +441,8 @@ __all__ = [
     "axle_cornering_stiffness",
     "axle_forces",
     "axle_slip_tables",
+    "compiled_period_programs",
+    "GAINS_STRUCTURE",
     "braking_capability",
     "control_law",
     "cornering_drive_limit",

@@ -81,7 +81,7 @@ def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, 
     cap_f = jnp.minimum(jnp.where(drive_now, jnp.minimum(cap_f, drive_cap_f), cap_f), lim_f)
     cap_r = jnp.minimum(jnp.where(drive_now, jnp.minimum(cap_r, drive_cap_r), cap_r), lim_r)
     tmax_f, tmax_r = vehicle.torque_front_max_nm, vehicle.torque_rear_max_nm
-    share_drive_f = tmax_f / max(tmax_f + tmax_r, 1e-9)
+    share_drive_f = tmax_f / jnp.maximum(tmax_f + tmax_r, 1e-9)
     share_brake_f = jnp.clip(fzf / (fzf + fzr), 0.0, 1.0)
     share_f = jnp.where(f_total >= 0.0, share_drive_f, share_brake_f)
     ff_raw = f_total * share_f

@@ -21,12 +21,13 @@ from nearlimits.core.track import Track, parse_tum_csv
 from nearlimits.core.tracking import (
     TrackingGains,
     braking_capability,
+    compiled_period_programs,
     dynamic_understeer_table,
     reference_from_samples,
     run_period,
     understeer_gradient,
 )
-from nearlimits.core.vehicle import preset
+from nearlimits.core.vehicle import GRAVITY_MPS2, preset
 from nearlimits.storage import data_path
 
 VEH = berline()
@@ -344,14 +345,35 @@ def test_a_wet_road_reuses_the_compiled_period(ring):
     brakes within that road's capability (``braking_capability(vehicle, mu)``, lower when wet)."""
     dry = _ring_config(ring, CentrelinePlanner(ring, speed=15.0))
     step(dry, init(dry))
-    compiled = run_period._cache_size()
+    compiled = compiled_period_programs()
     wet = _ring_config(ring, CentrelinePlanner(ring, speed=15.0), mu=0.6)
     assert wet.brake_cap_mps2 == pytest.approx(float(braking_capability(wet.vehicle, 0.6)), abs=1e-3)
     assert wet.brake_cap_mps2 < dry.brake_cap_mps2
     s1 = step(wet, init(wet))
-    assert run_period._cache_size() == compiled
+    assert compiled_period_programs() == compiled
     # 15 m/s round an 80 m ring is 2.8 m/s^2, within 0.6 g: the wet car holds the plan as the dry one
     assert s1.distance_m == pytest.approx(1.5, rel=0.01)
+
+
+def test_another_car_and_other_gains_reuse_the_compiled_period(ring):
+    """The vehicle's parameters and the gains are inputs of the period program, not constants: a
+    renamed, heavier car with a 20 N m motor, under other lateral gains, compiles nothing new, and
+    its numbers reach the program: asked to hold 15 m/s at full throttle, it slows at least at drag
+    plus rolling resistance less its drive over its mass (wheels' spin inertia included; the turn's
+    tire drag comes on top), where the car it was made from holds its speed."""
+    base = _ring_config(ring, CentrelinePlanner(ring, speed=15.0))
+    s_base = step(base, init(base))
+    compiled = compiled_period_programs()
+    coaster = VEH.replace(name="coaster", mass_kg=2000.0, torque_front_max_nm=20.0)
+    gains = TrackingGains(omega_n_radps=1.8)
+    other = _ring_config(ring, CentrelinePlanner(ring, speed=15.0), vehicle=coaster, gains=gains)
+    s_other = step(other, init(other))
+    assert compiled_period_programs() == compiled
+    v0, rw = 15.0, coaster.wheel_radius_m
+    resist = 0.5 * coaster.air_density_kgpm3 * coaster.drag_area_m2 * v0**2 + coaster.tire.qsy1 * 2000.0 * GRAVITY_MPS2
+    decel = (resist - 2.0 * 20.0 / rw) / (2000.0 + 4.0 * coaster.wheel_inertia_kgm2 / rw**2)
+    assert v0 - s_other.plant[3] > decel * 0.1
+    assert abs(v0 - s_base.plant[3]) < 0.5 * decel * 0.1
 
 
 def test_a_disc_touching_the_footprint_is_a_contact():
