@@ -280,15 +280,17 @@ def steering(
         # The tables are the car at rest; braking (driving) lowers (raises) the understeer
         # gradient by K_us(a_x) - K_us(0), which the steady turn asks times its a_y.
         ax_grid, k_us_ax = (jnp.asarray(t) for t in us_table)
+        # ``gains.yaw_stabilization`` is 1 or 0 (a switch, an input of the period program): off
+        # adds exactly zero.
         k_shift = jnp.interp(ax_mps2, ax_grid, k_us_ax) - jnp.interp(0.0, ax_grid, k_us_ax)
-        delta_ff = delta_ff + k_shift * vx * vx * kappa_ff
+        delta_ff = delta_ff + gains.yaw_stabilization * k_shift * vx * vx * kappa_ff
     # Yaw-rate feedback: steer k_r (r - v kappa) adds k_r / v to the understeer gradient. A car
     # that oversteers (braking moves load to the front: K_us(a_x) < 0, ``us_table``) diverges in
     # yaw beyond its critical speed sqrt(L / -K_us); the gain is raised by -K_us(a_x) v, which
     # makes the loop's car neutral at any speed (docs/closed-loop.md, "Second car").
     k_r = gains.yaw_damping_s
     if us_table is not None:
-        k_r = k_r + jnp.maximum(-jnp.interp(ax_mps2, ax_grid, k_us_ax), 0.0) * v
+        k_r = k_r + gains.yaw_stabilization * jnp.maximum(-jnp.interp(ax_mps2, ax_grid, k_us_ax), 0.0) * v
     delta = delta_ff - k_e * e - k_chi * e_chi + integral - k_r * (r - vx * kappa)
     return jnp.clip(delta, -vehicle.steer_max_rad, vehicle.steer_max_rad), integral
 
@@ -334,9 +336,10 @@ LOG_FIELDS = ("lateral_error_m", "course_error_rad", "ax_mps2", "ay_mps2")
 """Per-step diagnostics the period integrator returns beside states and controls."""
 
 
-GAINS_STRUCTURE = ("yaw_stabilization", "nonlinear_slip")
-"""The gains' switches: they choose which pieces the controller has, so they select a compiled
-period program; every other gain is an input of it."""
+GAINS_STRUCTURE = ("nonlinear_slip",)
+"""The gains' switch that chooses which pieces the controller has (the tire tables or the linear
+car), so it selects a compiled period program; every other gain is an input of it
+(``yaw_stabilization`` as 1 or 0, multiplying its terms)."""
 
 
 def run_period(
@@ -371,6 +374,8 @@ def run_period(
     """
     if drive_cap_mps2 is None:
         drive_cap_mps2 = drive_capability(vehicle, gains.friction_estimate)
+    state0 = jnp.asarray(state0)
+    dtype = state0.dtype
     return _period_program(
         compile_key(vehicle),
         dataclass_key(gains, GAINS_STRUCTURE),
@@ -379,21 +384,22 @@ def run_period(
         float(ref_dt_s),
         parameter_vector(vehicle),
         dataclass_vector(gains, GAINS_STRUCTURE),
-        _controller_tables(vehicle, gains.nonlinear_slip, gains.yaw_stabilization),
+        _controller_tables(vehicle, gains.nonlinear_slip),
         (k_us, brake_cap_mps2, drive_cap_mps2),
         state0,
-        integral0,
-        ref,
-        mu,
+        # strong dtypes: a Python float (weakly typed) would select another program than an array
+        jnp.asarray(integral0, dtype),
+        jnp.asarray(ref, dtype),
+        jnp.asarray(mu, dtype),
     )
 
 
 @functools.lru_cache(maxsize=32)
-def _controller_tables(vehicle: VehicleParams, nonlinear_slip: bool, yaw_stabilization: bool):
+def _controller_tables(vehicle: VehicleParams, nonlinear_slip: bool):
     """What the controller knows of its car, as arrays the period program takes: (side-slip
-    gradient, :func:`axle_slip_tables` or None, :func:`dynamic_understeer_table` or None)."""
+    gradient, :func:`axle_slip_tables` or None, :func:`dynamic_understeer_table`)."""
     slip = tuple(np.asarray(t, np.float64) for t in axle_slip_tables(vehicle)) if nonlinear_slip else None
-    us = tuple(np.asarray(t, np.float64) for t in dynamic_understeer_table(vehicle)) if yaw_stabilization else None
+    us = tuple(np.asarray(t, np.float64) for t in dynamic_understeer_table(vehicle))
     return np.float64(side_slip_gradient(vehicle)), slip, us
 
 
