@@ -353,7 +353,7 @@ def run_period(
     n_steps: int,
     dt_s: float = 1e-3,
     ref_dt_s: float = 0.01,
-    brake_cap_mps2: float = 7.0,
+    brake_cap_mps2: float | None = None,
     drive_cap_mps2: float | None = None,
 ):
     """Integrate the plant n_steps of dt_s (s) with the controller in the loop (both at dt_s).
@@ -363,8 +363,8 @@ def run_period(
     course errors at the start of the step, physical body-frame CoM accelerations during it).
     ``k_us``: the understeer gradient the steering uses, rad s^2/m (:func:`understeer_gradient`).
     ``brake_cap_mps2`` and ``drive_cap_mps2``: the car's straight-line braking and drive
-    capabilities on this road, m/s^2 (:func:`braking_capability`, :func:`drive_capability` at
-    ``gains.friction_estimate`` times mu; None: the drive capability at mu = 1).
+    capabilities on this road, m/s^2 (None: :func:`road_capabilities` at ``mu``, what a drive
+    passes: a caller stepping many periods computes them once).
 
     One jitted ``lax.scan`` runs the period. The vehicle's parameters, the gains, ``k_us``, the
     controller's tables, mu and the capabilities are its inputs, not constants: only the vehicle's
@@ -372,10 +372,11 @@ def run_period(
     state's dtype and the reference's length select a program, so another car of the same
     structure, other gains or another road compile nothing new.
     """
-    if drive_cap_mps2 is None:
-        drive_cap_mps2 = drive_capability(vehicle, gains.friction_estimate)
-    state0 = jnp.asarray(state0)
-    dtype = state0.dtype
+    if brake_cap_mps2 is None or drive_cap_mps2 is None:
+        brake_default, drive_default = road_capabilities(vehicle, float(mu), gains.friction_estimate)
+        brake_cap_mps2 = brake_default if brake_cap_mps2 is None else brake_cap_mps2
+        drive_cap_mps2 = drive_default if drive_cap_mps2 is None else drive_cap_mps2
+    dtype = np.dtype(state0.dtype)
     return _period_program(
         compile_key(vehicle),
         dataclass_key(gains, GAINS_STRUCTURE),
@@ -387,10 +388,11 @@ def run_period(
         _controller_tables(vehicle, gains.nonlinear_slip),
         (k_us, brake_cap_mps2, drive_cap_mps2),
         state0,
-        # strong dtypes: a Python float (weakly typed) would select another program than an array
-        jnp.asarray(integral0, dtype),
-        jnp.asarray(ref, dtype),
-        jnp.asarray(mu, dtype),
+        # numpy arrays of the state's dtype: a Python float (weakly typed) would select another
+        # program than an array, and jnp.asarray would cost a dispatch each (~0.2 ms)
+        np.asarray(integral0, dtype),
+        np.asarray(ref, dtype),
+        np.asarray(mu, dtype),
     )
 
 
