@@ -386,7 +386,8 @@ def run_period(
         parameter_vector(vehicle),
         dataclass_vector(gains, GAINS_STRUCTURE),
         _controller_tables(vehicle, gains.nonlinear_slip),
-        (k_us, brake_cap_mps2, drive_cap_mps2),
+        # Python floats whatever the caller passed (a numpy scalar would select another program)
+        tuple(float(x) for x in (k_us, brake_cap_mps2, drive_cap_mps2)),
         state0,
         # numpy arrays of the state's dtype: a Python float (weakly typed) would select another
         # program than an array, and jnp.asarray would cost a dispatch each (~0.2 ms)
