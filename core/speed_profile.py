@@ -167,54 +167,91 @@ def lateral_speed_limit(limits: GripLimits, kappa_1pm, dkappa_1pm2, iterations: 
 
 
 def _scalar_bounds(limits: GripLimits):
-    """A fast scalar version of :func:`ax_interval` for the sequential passes."""
+    """A fast scalar version of :func:`ax_interval` for the sequential passes: the polytope's rows
+    sorted once by the sign of their a_x coefficient, the polynomials in Horner form."""
     a = limits.approximation
     alpha, beta, brake = a.alpha_mps2, a.beta_mps2, limits.braking_mps2
-    rows = [(c0, c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b, strict=True)]
-    cmin, cmax = a.ax_min_coeffs, a.ax_max_coeffs
+    upper = tuple((1.0 / c0, c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b, strict=True) if c0 > 1e-12)
+    lower = tuple((1.0 / c0, c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b, strict=True) if c0 < -1e-12)
+    free = tuple((c1, c2, bi) for (c0, c1, c2), bi in zip(a.A, a.b, strict=True) if abs(c0) <= 1e-12)
+    cmin, cmax = tuple(reversed(a.ax_min_coeffs)), tuple(reversed(a.ax_max_coeffs))
     drive_lat = limits.drive_lateral_mps2
+    cornering_drive = not math.isinf(drive_lat)
+    inv_beta = 1.0 / beta
+    empty = (math.inf, -math.inf)
 
     def bounds(v: float, kap: float, dkap: float) -> tuple[float, float]:
-        ay = v * v * kap
-        r2 = 1.0 - (ay / beta) ** 2
+        v2 = v * v
+        ay = v2 * kap
+        yaw = v2 * dkap
+        r2 = 1.0 - (ay * inv_beta) ** 2
         if r2 < 0.0:
-            return math.inf, -math.inf
+            return empty
         root = math.sqrt(r2)
-        lo = max(-alpha * root, -brake * root, sum(c * v**k for k, c in enumerate(cmin)))
-        ax_max = sum(c * v**k for k, c in enumerate(cmax))
+        ax_min = 0.0
+        for c in cmin:
+            ax_min = ax_min * v + c
+        ax_max = 0.0
+        for c in cmax:
+            ax_max = ax_max * v + c
+        lo = max(-alpha * root, -brake * root, ax_min)
         hi = min(alpha * root, ax_max)
-        if not math.isinf(drive_lat):
-            hi = min(hi, float(traction_bound(ax_max, ay, drive_lat)))
-        for c0, c1, c2, bi in rows:
-            coef = c0
-            rhs = bi - c1 * ay - c2 * v * v * dkap
-            if coef > 1e-12:
-                hi = min(hi, rhs / coef)
-            elif coef < -1e-12:
-                lo = max(lo, rhs / coef)
-            elif rhs < 0.0:
-                return math.inf, -math.inf
+        if cornering_drive:
+            q = 1.0 - (ay / drive_lat) ** 2
+            hi = min(hi, ax_max * math.sqrt(abs(q)) * (1.0 if q > 0.0 else -1.0 if q < 0.0 else 0.0))
+        for c1, c2, bi in free:
+            if bi - c1 * ay - c2 * yaw < 0.0:
+                return empty
+        for inv, c1, c2, bi in upper:
+            hi = min(hi, (bi - c1 * ay - c2 * yaw) * inv)
+        for inv, c1, c2, bi in lower:
+            lo = max(lo, (bi - c1 * ay - c2 * yaw) * inv)
         return lo, hi
 
     return bounds
 
 
 def _brake_into(bounds, v_cap: float, v_next: float, ds: float, kap: float, dkap: float) -> float:
-    """Largest v <= v_cap from which braking at lo(v) over ds reaches at most v_next
-    (v^2 + 2 ds lo(v) <= v_next^2; the left side grows with v, so bisection)."""
+    """Largest v <= v_cap from which braking at lo(v) over ds reaches at most v_next, to 1e-12 m/s.
+
+    g(v) = v^2 + 2 ds lo(v) - v_next^2 grows with v, so the answer is its root in [V_MIN_MPS, v_cap]
+    (or an end). The root is bracketed by a (g <= 0) and b (g > 0) and found by false position with
+    the Illinois correction: g is smooth but for the kinks where another bound of lo takes over,
+    so this needs 5-10 evaluations of the bounds where bisection needed about 45."""
+    target = v_next * v_next
     lo, _ = bounds(v_cap, kap, dkap)
-    if v_cap * v_cap + 2.0 * ds * lo <= v_next * v_next:
+    gb = v_cap * v_cap + 2.0 * ds * lo - target
+    if gb <= 0.0:
         return v_cap
     a, b = V_MIN_MPS, v_cap
-    for _ in range(50):
-        m = 0.5 * (a + b)
-        lo, _ = bounds(m, kap, dkap)
-        if m * m + 2.0 * ds * lo <= v_next * v_next:
-            a = m
-        else:
-            b = m
+    lo, _ = bounds(a, kap, dkap)
+    ga = a * a + 2.0 * ds * lo - target
+    if not ga <= 0.0:
+        return a
+    side = 0
+    for _ in range(200):
         if b - a < 1e-12:
             break
+        m = b - gb * (b - a) / (gb - ga)
+        if not a <= m <= b:  # NaN or rounding out of the bracket (an infinite lo): bisect
+            m = 0.5 * (a + b)
+        # At least a quarter of the tolerance from either end (Dekker's rule): once the root is
+        # that close to one end, the step lands beyond it and closes the bracket.
+        m = min(max(m, a + 2.5e-13), b - 2.5e-13)
+        lo, _ = bounds(m, kap, dkap)
+        gm = m * m + 2.0 * ds * lo - target
+        if gm == 0.0:
+            return m
+        if gm < 0.0:
+            a, ga = m, gm
+            if side == -1:
+                gb *= 0.5  # Illinois: the end kept twice in a row gets half its weight
+            side = -1
+        else:
+            b, gb = m, gm
+            if side == 1:
+                ga *= 0.5
+            side = 1
     return a
 
 
@@ -234,23 +271,26 @@ def qss_speed_profile(s_m, kappa_1pm, length_m: float, limits: GripLimits, max_p
     k = len(s)
     dkap = (np.roll(kap, -1) - kap) / ds  # slope over each segment (the segment's start sample)
     v_lat = np.maximum(lateral_speed_limit(limits, kap, dkap), V_MIN_MPS)
-    v = v_lat.copy()
+    # The passes are sequential: plain Python floats (numpy scalars are several times slower).
+    v = v_lat.tolist()
+    kap_l, dkap_l, ds_l = kap.tolist(), dkap.tolist(), ds.tolist()
     bounds = _scalar_bounds(limits)
     passes = 0
     for passes in range(1, max_passes + 1):  # noqa: B007 (the count is reported)
-        before = v.copy()
+        before = list(v)
         for i in range(k - 1, -1, -1):
-            v[i] = _brake_into(bounds, v[i], v[(i + 1) % k], ds[i], kap[i], dkap[i])
+            v[i] = _brake_into(bounds, v[i], v[(i + 1) % k], ds_l[i], kap_l[i], dkap_l[i])
         for i in range(k):
             j = (i + 1) % k
-            _, hi = bounds(v[i], kap[i], dkap[i])
-            reach = math.sqrt(max(v[i] * v[i] + 2.0 * ds[i] * hi, V_MIN_MPS**2))
+            _, hi = bounds(v[i], kap_l[i], dkap_l[i])
+            reach = math.sqrt(max(v[i] * v[i] + 2.0 * ds_l[i] * hi, V_MIN_MPS**2))
             if reach < v[j]:
                 v[j] = reach
-        if np.max(np.abs(v - before)) <= CLOSURE_TOL_MPS:
+        if max(abs(x - y) for x, y in zip(v, before, strict=True)) <= CLOSURE_TOL_MPS:
             break
     else:
         raise ParameterError("max_passes", f"the speed profile did not close after {max_passes} passes")
+    v = np.asarray(v)
     v_next = np.roll(v, -1)
     ax = (v_next**2 - v**2) / (2.0 * ds)
     lap = float(np.sum(2.0 * ds / (v + v_next)))

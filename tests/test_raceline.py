@@ -131,6 +131,26 @@ def test_profile_is_feasible_everywhere_and_closes_exactly(limits):
     assert np.allclose(again.v_mps, np.roll(prof.v_mps, -r), atol=1e-8)
 
 
+@pytest.mark.parametrize("drive_lateral_mps2", [math.inf, 8.0])
+def test_profile_is_the_fastest_feasible_one(car, drive_lateral_mps2):
+    """Every sample's speed is held down by a limit it meets: its lateral limit, braking at lo(v)
+    into the next sample, or driving at hi(v) from the previous one (forward-backward's optimum).
+    A too-slow answer of the braking root-finder passes the feasibility checks, not this one. On
+    Spielberg's centreline, with and without the drive lost while cornering."""
+    approx = ConvexApproximation.from_dict(json.loads(data_path("berline-approximation.json").read_text()))
+    lim = grip_limits(approx, car, drive_lateral_mps2=drive_lateral_mps2)
+    tr = parse_tum_csv(data_path("tracks", "Spielberg.csv").read_text(), "Spielberg")
+    base = centreline(tr, lim)
+    s, kappa, v, ax = base.s_m, base.kappa_1pm, base.v_mps, base.ax_mps2
+    ds = np.diff(np.append(s, base.length_m))
+    lo, hi = ax_interval(lim, v, kappa, (np.roll(kappa, -1) - kappa) / ds)
+    lateral = v >= qss_speed_profile(s, kappa, base.length_m, lim).v_lateral_mps - 1e-9
+    braking = np.abs(ax - lo) < 1e-6
+    driving = np.roll(np.abs(ax - hi) < 1e-6, 1)
+    assert np.all(lateral | braking | driving), np.flatnonzero(~(lateral | braking | driving))[:10]
+    assert 0.1 < np.mean(braking & ~lateral) < 0.9 and np.mean(driving & ~lateral) > 0.1
+
+
 @pytest.mark.parametrize("name", SHIPPED)
 def test_race_line_beats_the_centreline_on_every_shipped_circuit(name, car, limits):
     tr = parse_tum_csv(data_path("tracks", f"{name}.csv").read_text(), name)
