@@ -10,23 +10,53 @@ from __future__ import annotations
 
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .tire import magic_formula_forces
+from ._traced_params import STRUCTURAL_TIRE_FIELDS, dataclass_key, dataclass_vector, traced_dataclass
+from .tire import TireParams, magic_formula_forces
 from .vehicle import GRAVITY_MPS2, VehicleParams
+
+_CURVE_POINTS = 512
+"""Points of the one compiled tire-curve program; every calibration curve is padded to it."""
+
+
+@functools.partial(jax.jit, static_argnames=("structure",))
+def _lateral_force_program(structure: tuple, tire_vector, alpha_rad, fz_n):
+    tire = traced_dataclass(TireParams, STRUCTURAL_TIRE_FIELDS, structure, tire_vector)
+    return magic_formula_forces(jnp.zeros_like(alpha_rad), alpha_rad, fz_n, 1.0, tire)[1]
+
+
+def lateral_forces(tire: TireParams, alpha_rad, fz_n) -> np.ndarray:
+    """Pure-slip lateral force F_y (N, float64) of one tire at ISO slip angles ``alpha_rad`` (rad)
+    under loads ``fz_n`` (N), on a dry road: 1-D arrays of one length, at most 512 points.
+
+    One compiled program with the tire's coefficients as inputs serves every curve of every tire
+    of one structure (eager jnp calls compiled each of the Magic Formula's operations apart: about
+    3 s per process for the calibration's few curves)."""
+    alpha = np.asarray(alpha_rad, np.float64).ravel()
+    fz = np.broadcast_to(np.asarray(fz_n, np.float64), alpha.shape)
+    n = alpha.size
+    if n > _CURVE_POINTS:
+        raise ValueError(f"at most {_CURVE_POINTS} points per curve, got {n}")
+    pad = _CURVE_POINTS - n
+    fy = _lateral_force_program(
+        dataclass_key(tire, STRUCTURAL_TIRE_FIELDS),
+        dataclass_vector(tire, STRUCTURAL_TIRE_FIELDS),
+        np.pad(alpha, (0, pad)),
+        np.pad(fz, (0, pad), constant_values=fz[-1] if n else 0.0),
+    )
+    return np.asarray(fy)[:n]
 
 
 def axle_cornering_stiffness(vehicle: VehicleParams) -> tuple[float, float]:
     """Front and rear axle cornering stiffness at the static loads, N/rad (two tires each)."""
     fzf, _, fzr, _ = vehicle.static_wheel_loads_n
     a = 1e-3
-    out = []
-    for fz in (fzf, fzr):
-        _, fy_p = magic_formula_forces(jnp.asarray(0.0), jnp.asarray(a), jnp.asarray(fz), 1.0, vehicle.tire)
-        _, fy_m = magic_formula_forces(jnp.asarray(0.0), jnp.asarray(-a), jnp.asarray(fz), 1.0, vehicle.tire)
-        out.append(2.0 * abs(float(fy_p - fy_m)) / (2 * a))
-    return out[0], out[1]
+    fy_p, fy_m = lateral_forces(vehicle.tire, [a, a, -a, -a], [fzf, fzr, fzf, fzr]).reshape(2, 2)
+    front, rear = 2.0 * np.abs(fy_p - fy_m) / (2 * a)
+    return float(front), float(rear)
 
 
 @functools.lru_cache(maxsize=16)
@@ -93,11 +123,9 @@ def dynamic_understeer_table(vehicle: VehicleParams) -> tuple[tuple[float, ...],
     a = 1e-3
     stiffness = []
     for fz in (np.maximum(fzf - shift, 1.0), np.maximum(fzr + shift, 1.0)):
-        fz = jnp.asarray(fz)
-        zero = jnp.zeros_like(fz)
-        _, fy_p = magic_formula_forces(zero, zero + a, fz, 1.0, vehicle.tire)
-        _, fy_m = magic_formula_forces(zero, zero - a, fz, 1.0, vehicle.tire)
-        stiffness.append(2.0 * np.abs(np.asarray(fy_p - fy_m)) / (2 * a))
+        fy_p, fy_m = lateral_forces(vehicle.tire, np.r_[np.full(fz.size, a), np.full(fz.size, -a)],
+                                    np.r_[fz, fz]).reshape(2, -1)
+        stiffness.append(2.0 * np.abs(fy_p - fy_m) / (2 * a))
     k_us = m / L * (vehicle.lr_m / stiffness[0] - vehicle.lf_m / stiffness[1])
     return tuple(map(float, grid)), tuple(map(float, k_us))
 
@@ -137,10 +165,8 @@ def axle_slip_tables(vehicle: VehicleParams) -> tuple[tuple[float, ...], tuple[f
     m, L = vehicle.mass_kg, vehicle.wheelbase_m
     ay_axle = []
     for fz, lever in ((fzf, vehicle.lr_m), (fzr, vehicle.lf_m)):
-        _, fy = magic_formula_forces(
-            jnp.zeros_like(alpha), jnp.asarray(alpha), jnp.full_like(alpha, fz), 1.0, vehicle.tire
-        )
-        ay = 2.0 * np.abs(np.asarray(fy)) * L / (m * lever)  # a_y this axle supports at each slip
+        fy = lateral_forces(vehicle.tire, alpha, fz)
+        ay = 2.0 * np.abs(fy) * L / (m * lever)  # a_y this axle supports at each slip
         peak = int(np.argmax(ay))
         ay_axle.append((np.maximum.accumulate(ay[: peak + 1]), alpha[: peak + 1]))
     ay_top = 0.99 * min(a[0][-1] for a in ay_axle)
@@ -151,6 +177,7 @@ def axle_slip_tables(vehicle: VehicleParams) -> tuple[tuple[float, ...], tuple[f
 
 __all__ = [
     "SLIP_TABLE_POINTS",
+    "lateral_forces",
     "UNDERSTEER_TABLE_POINTS",
     "axle_cornering_stiffness",
     "axle_slip_tables",
