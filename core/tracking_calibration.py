@@ -10,44 +10,17 @@ from __future__ import annotations
 
 import functools
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from ._traced_params import STRUCTURAL_TIRE_FIELDS, dataclass_key, dataclass_vector, traced_dataclass
-from .tire import TireParams, magic_formula_forces
+from ._compiled_eval import pure_slip_forces
+from .tire import TireParams
 from .vehicle import GRAVITY_MPS2, VehicleParams
-
-_CURVE_POINTS = 512
-"""Points of the one compiled tire-curve program; every calibration curve is padded to it."""
-
-
-@functools.partial(jax.jit, static_argnames=("structure",))
-def _lateral_force_program(structure: tuple, tire_vector, alpha_rad, fz_n):
-    tire = traced_dataclass(TireParams, STRUCTURAL_TIRE_FIELDS, structure, tire_vector)
-    return magic_formula_forces(jnp.zeros_like(alpha_rad), alpha_rad, fz_n, 1.0, tire)[1]
 
 
 def lateral_forces(tire: TireParams, alpha_rad, fz_n) -> np.ndarray:
     """Pure-slip lateral force F_y (N, float64) of one tire at ISO slip angles ``alpha_rad`` (rad)
-    under loads ``fz_n`` (N), on a dry road: 1-D arrays of one length, at most 512 points.
-
-    One compiled program with the tire's coefficients as inputs serves every curve of every tire
-    of one structure (eager jnp calls compiled each of the Magic Formula's operations apart: about
-    3 s per process for the calibration's few curves)."""
-    alpha = np.asarray(alpha_rad, np.float64).ravel()
-    fz = np.broadcast_to(np.asarray(fz_n, np.float64), alpha.shape)
-    n = alpha.size
-    if n > _CURVE_POINTS:
-        raise ValueError(f"at most {_CURVE_POINTS} points per curve, got {n}")
-    pad = _CURVE_POINTS - n
-    fy = _lateral_force_program(
-        dataclass_key(tire, STRUCTURAL_TIRE_FIELDS),
-        dataclass_vector(tire, STRUCTURAL_TIRE_FIELDS),
-        np.pad(alpha, (0, pad)),
-        np.pad(fz, (0, pad), constant_values=fz[-1] if n else 0.0),
-    )
-    return np.asarray(fy)[:n]
+    under loads ``fz_n`` (N) on a dry road, through one compiled program (``core._compiled_eval``)."""
+    return pure_slip_forces(tire, 0.0, alpha_rad, fz_n)[1]
 
 
 def axle_cornering_stiffness(vehicle: VehicleParams) -> tuple[float, float]:

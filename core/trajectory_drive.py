@@ -23,13 +23,12 @@ import dataclasses
 import functools
 import time
 
-import jax.numpy as jnp
 import numpy as np
 
+from ._compiled_eval import pure_slip_forces, wheel_forces_of
 from ._errors import ParameterError, check_number
 from .approximation import ConvexApproximation
-from .model import IPSI, IVX, IVY, IX, IY, IYAW, wheel_forces
-from .tire import magic_formula_forces
+from .model import IPSI, IVX, IVY, IX, IY, IYAW
 from .tracking import LOG_FIELDS, TrackingGains, braking_capability
 from .trajectory_check import usage_matrix
 from .trajectory_follow import (
@@ -83,24 +82,23 @@ def peak_slips(vehicle: VehicleParams, mu: float):
     fz = np.linspace(200.0, 3.0 * max(vehicle.static_wheel_loads_n), 24)
     alpha = np.radians(np.linspace(0.05, 25.0, 500))
     kap = np.linspace(0.002, 0.6, 300)
-    a_peak, k_peak = [], []
-    for load in fz:
-        _, fy = magic_formula_forces(
-            jnp.zeros_like(alpha), jnp.asarray(alpha), jnp.full_like(alpha, load), mu, vehicle.tire
-        )
-        fx, _ = magic_formula_forces(jnp.asarray(kap), jnp.zeros_like(kap), jnp.full_like(kap, load), mu, vehicle.tire)
-        a_peak.append(alpha[int(np.argmax(np.abs(np.asarray(fy))))])
-        k_peak.append(kap[int(np.argmax(np.abs(np.asarray(fx))))])
-    return fz, np.asarray(a_peak), np.asarray(k_peak)
+    # Every load's two curves in one evaluation: rows of (kappa, alpha, load), lateral then longitudinal.
+    loads = np.repeat(fz, alpha.size + kap.size)
+    kappa_all = np.tile(np.r_[np.zeros_like(alpha), kap], fz.size)
+    alpha_all = np.tile(np.r_[alpha, np.zeros_like(kap)], fz.size)
+    fx, fy = pure_slip_forces(vehicle.tire, kappa_all, alpha_all, loads, mu)
+    fy = np.abs(fy).reshape(fz.size, -1)[:, : alpha.size]
+    fx = np.abs(fx).reshape(fz.size, -1)[:, alpha.size :]
+    return fz, alpha[np.argmax(fy, axis=1)], kap[np.argmax(fx, axis=1)]
 
 
 def _axle_ratios(vehicle: VehicleParams, mu: float, states, controls):
     """(n, 2) slip angle and (n, 2) slip ratio of the worst wheel of each axle over its peak."""
-    w = wheel_forces(vehicle, jnp.asarray(states), jnp.asarray(controls), mu)
+    w = wheel_forces_of(vehicle, states, controls, mu)
     fz_grid, a_peak, k_peak = peak_slips(vehicle, float(mu))
-    fz = np.asarray(w["fz"])
-    ra = np.abs(np.asarray(w["alpha"])) / np.interp(fz, fz_grid, a_peak)
-    rk = np.abs(np.asarray(w["kappa"])) / np.interp(fz, fz_grid, k_peak)
+    fz = w["fz"]
+    ra = np.abs(w["alpha"]) / np.interp(fz, fz_grid, a_peak)
+    rk = np.abs(w["kappa"]) / np.interp(fz, fz_grid, k_peak)
     return (
         np.column_stack([ra[:, :2].max(axis=1), ra[:, 2:].max(axis=1)]),
         np.column_stack([rk[:, :2].max(axis=1), rk[:, 2:].max(axis=1)]),

@@ -151,25 +151,3 @@ def test_every_coefficient_has_a_finite_range_that_holds_the_shipped_tires():
         with pytest.raises(ParameterError) as info:
             TireParams(**{name: 10.0 * abs(hi) + 1.0})
         assert info.value.field == f"tire.{name}"
-
-
-def test_calibration_curves_are_the_magic_formula_and_one_program_serves_every_tire():
-    """The controller's calibration evaluates the tire through one compiled program with the
-    coefficients as inputs: the same forces as the plain call (to 1e-12 relative), and another
-    tire of the same structure (20 % more peak friction, a stiffer one) compiles nothing new and
-    peaks 20 % higher."""
-    import dataclasses
-
-    from nearlimits.core import tracking_calibration as tc
-
-    alpha = np.linspace(-0.3, 0.3, 61)
-    fz = np.linspace(2000.0, 6000.0, 61)
-    fy = tc.lateral_forces(TIRE, alpha, fz)
-    _, plain = magic_formula_forces(jnp.zeros(61), jnp.asarray(alpha), jnp.asarray(fz), 1.0, TIRE)
-    np.testing.assert_allclose(fy, np.asarray(plain), rtol=1e-12, atol=1e-9)
-    compiled = tc._lateral_force_program._cache_size()
-    grippy = dataclasses.replace(TIRE, pDy1=TIRE.pDy1 * 1.2, pKy1=TIRE.pKy1 * 1.3)
-    peak = np.abs(tc.lateral_forces(grippy, np.linspace(0.0, 0.3, 301), 4000.0)).max()
-    assert tc._lateral_force_program._cache_size() == compiled
-    assert peak == pytest.approx(1.2 * np.abs(tc.lateral_forces(TIRE, np.linspace(0.0, 0.3, 301), 4000.0)).max(),
-                                 rel=0.02)
