@@ -217,7 +217,7 @@ def _brake_into(bounds, v_cap: float, v_next: float, ds: float, kap: float, dkap
     g(v) = v^2 + 2 ds lo(v) - v_next^2 grows with v, so the answer is its root in [V_MIN_MPS, v_cap]
     (or an end). The root is bracketed by a (g <= 0) and b (g > 0) and found by false position with
     the Illinois correction: g is smooth but for the kinks where another bound of lo takes over,
-    so this needs 5-10 evaluations of the bounds where bisection needed about 45."""
+    so this needs 5-14 evaluations of the bounds where bisection needed about 45."""
     target = v_next * v_next
     lo, _ = bounds(v_cap, kap, dkap)
     gb = v_cap * v_cap + 2.0 * ds * lo - target
