@@ -197,7 +197,7 @@ def _scalar_bounds(limits: GripLimits):
         lo = max(-alpha * root, -brake * root, ax_min)
         hi = min(alpha * root, ax_max)
         if cornering_drive:
-            q = 1.0 - (ay / drive_lat) ** 2
+            q = 1.0 - (ay / drive_lat) ** 2  # traction_bound() on floats
             hi = min(hi, ax_max * math.sqrt(abs(q)) * (1.0 if q > 0.0 else -1.0 if q < 0.0 else 0.0))
         for c1, c2, bi in free:
             if bi - c1 * ay - c2 * yaw < 0.0:
