@@ -58,6 +58,7 @@ _LAZY = {
     "ggv_csv": "fitting",
     "Track": "track",
     "parse_tum_csv": "track",
+    "smoothed_reference": "track_reference",
     "make_planner": "planners",
     "DoubleIntegratorPlanner": "planners",
     "KinematicBicyclePlanner": "planners",
