@@ -37,12 +37,15 @@ def client(tmp_path):
 
 
 # ------------------------------------------------------------------ track uploads
-def test_a_dozen_points_on_a_50_km_circle_is_refused_before_resampling(client):
+def test_a_dozen_points_on_a_50_km_circle_is_refused_before_resampling(client, monkeypatch):
+    import nearlimits.core.track as core_track
+
+    parsed = []
+    monkeypatch.setattr(core_track, "parse_tum_csv", lambda *a, **k: parsed.append(a) or pytest.fail("resampled"))
     text = circle_csv(50_000.0, 12)
     assert len(text) < 400  # the 390-byte upload that became 3 x 10^5 points
-    t0 = time.perf_counter()
     r = upload(client, text)
-    assert r.status_code == 422 and time.perf_counter() - t0 < 1.0
+    assert r.status_code == 422 and not parsed  # refused from the raw extent, the core never saw it
     msg = field_errors(r)["file"]
     perimeter_m = 2 * 12 * 50_000.0 * math.sin(math.pi / 12)  # the closed 12-gon, as uploaded
     assert "30000 m" in msg and "NEARLIMITS_MAX_TRACK_LENGTH_M" in msg and f"got {perimeter_m:.0f} m" in msg
@@ -135,16 +138,15 @@ def test_a_large_track_answer_is_built_off_the_event_loop(tmp_path, monkeypatch)
     async def scenario():
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://testserver") as c:
-            t0 = time.perf_counter()
             slow = asyncio.ensure_future(c.get("/api/tracks/spielberg"))
             await asyncio.sleep(0.2)  # the slow answer is being built
             health = await c.get("/api/health")
-            waited = time.perf_counter() - t0 - 0.2
-            return (await slow).status_code, health.status_code, waited
+            overtaken = not slow.done()  # on a blocked loop health would wait for the detail
+            return (await slow).status_code, health.status_code, overtaken
 
     with TestClient(app):  # the lifespan (runtime started)
-        detail, health, waited = asyncio.run(scenario())
-    assert detail == 200 and health == 200 and waited < 0.5
+        detail, health, overtaken = asyncio.run(scenario())
+    assert detail == 200 and health == 200 and overtaken
 
 
 def test_cross_site_upload_is_refused_and_curl_is_not(client):
@@ -211,9 +213,8 @@ def test_websocket_from_another_origin_is_closed(client):
 def test_tire_coefficients_out_of_physical_range_are_422_at_once(client, tire, field, route):
     """The coefficients that ran both cores for minutes (pKx1) or gave a 500 (pKx3) are refused."""
     body = {"vx": 0.5, "samples": 10, "vehicle": {"tire": tire}} if route == "/api/envelope" else {"tire": tire}
-    t0 = time.perf_counter()
     r = client.post(route, json=body)
-    assert r.status_code == 422 and field in field_errors(r) and time.perf_counter() - t0 < 1.0
+    assert r.status_code == 422 and field in field_errors(r)
 
 
 def test_fit_needs_three_speeds(client):

@@ -60,10 +60,9 @@ def test_delete_stops_a_running_job(client):
     job = client.post("/api/jobs/debug/sleep?seconds=30").json()
     while client.get(job["url"]).json()["status"] == "queued":
         time.sleep(0.02)
-    t0 = time.monotonic()
     client.delete(job["url"])
-    s = wait_done(client, job["url"], timeout_s=5)
-    assert s["status"] == "cancelled" and time.monotonic() - t0 < 2.0
+    s = wait_done(client, job["url"], timeout_s=5)  # the job would sleep 30 s
+    assert s["status"] == "cancelled"
     wait_idle(client)
 
 

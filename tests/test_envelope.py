@@ -137,15 +137,17 @@ def test_substeps_are_bucketed_to_powers_of_two_at_or_above_the_stability_bound(
     assert {sampling_substeps(CAR, float(v), 0.1, 1e-3) for v in np.arange(5.0, 40.5, 0.5)} == {1, 2, 4}
 
 
-def test_a_condition_needing_too_many_substeps_is_refused_fast():
+def test_a_condition_needing_too_many_substeps_is_refused_fast(monkeypatch):
     import dataclasses
-    import time
 
+    from nearlimits.core import envelope
+
+    # refused from the sub-step count, before a program is built or a sample drawn
+    monkeypatch.setattr(envelope, "_row_sampler", lambda *a, **k: pytest.fail("a sampler was built"))
     stiff = CAR.replace(wheel_inertia_kgm2=0.05, tire=dataclasses.replace(CAR.tire, pKx1=100.0))
-    t0 = time.perf_counter()
     with pytest.raises(ParameterError) as info:
         sample_envelope(stiff, 0.5, n_samples=16)
-    assert info.value.field == "vx" and time.perf_counter() - t0 < 1.0
+    assert info.value.field == "vx"
 
 
 def test_the_name_and_the_parameters_are_not_part_of_the_compile_key():
