@@ -41,11 +41,11 @@ RUN pip install --no-cache-dir . && rm -rf /src
 WORKDIR /home/nearlimits
 USER 10001:10001
 
-# Warm the JAX compilation cache for the dashboard's default envelope (the first request then
+# Warm the JAX compilation cache for the dashboard's first chunk (2000 samples; the first request then
 # skips most of the XLA compile; harmless if the cache is not used on this JAX version), and
 # compile and cache (~/.cache/nearlimits) the two planners' obstacle-free NLPs, so that the first
 # drive request does not pay ~20 s of C compilation.
-RUN python -c "from nearlimits.core import preset; from nearlimits.core.envelope import sample_envelope; sample_envelope(preset('berline'), 20.0, n_samples=1024, seed=0)" \
+RUN python -c "from nearlimits.core import preset; from nearlimits.core.envelope import sample_envelope; sample_envelope(preset('berline'), 20.0, n_samples=2000, seed=0)" \
     && python -c "from nearlimits.core.planners import make_planner; from nearlimits.storage import load_track; track = load_track(None); [make_planner(name, track) for name in ('2di', 'kinematic')]"
 
 EXPOSE 8000

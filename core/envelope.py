@@ -69,6 +69,8 @@ BATCH_SIZE = 8192
 """Rollouts integrated together in one compiled call (the last batch of a condition is padded)."""
 _BATCH_CHOICES = (2048, 4096, BATCH_SIZE)
 """Batch sizes for large conditions; the one that pads least is used (few compiled shapes)."""
+_SMALL_BATCH = 256
+"""The batch of every request of at most this many samples (and the smallest batch of all)."""
 _UNROLL_SUBSTEPS = 2
 """Up to this many RK4 sub-steps are unrolled in the compiled step; more run in a fori_loop."""
 _DRAW_BLOCK = 4096
@@ -205,15 +207,18 @@ def _row_sampler(key: tuple, substeps: int, dtype: str, n_steps: int, dt_s: floa
 
 
 def choose_batch(n_samples: int, substeps: int = 1) -> int:
-    """Rollouts per compiled call: a power of two >= n for small n (>= 64), else whichever of
+    """Rollouts per compiled call: 256 for small n, 2048 up to 2048, else whichever of
     _BATCH_CHOICES: the largest whose padding stays within 5 % of n, else the one padding least.
 
-    Slow conditions integrate ``substeps`` RK4 steps per 1 ms: their batches shrink in proportion
-    (powers of two, at least 256 rollouts), so that a batch takes about as long as at one sub-step
-    and progress reports and cancellation, which happen between batches, stay as frequent."""
-    cap = max(256, BATCH_SIZE >> (max(1, int(substeps)) - 1).bit_length())
+    Each batch size is a compiled program (~10 s on two cores), while padding a small request to
+    the next bucket costs at most the rollouts of one 2048 batch (~0.2 s there): so few buckets,
+    not powers of two, and a new small sample count never compiles. Slow conditions integrate
+    ``substeps`` RK4 steps per 1 ms: their batches shrink in proportion (powers of two, at least
+    256 rollouts), so that a batch takes about as long as at one sub-step and progress reports and
+    cancellation, which happen between batches, stay as frequent."""
+    cap = max(_SMALL_BATCH, BATCH_SIZE >> (max(1, int(substeps)) - 1).bit_length())
     if n_samples <= _BATCH_CHOICES[0]:
-        return min(cap, max(64, 1 << (int(n_samples) - 1).bit_length()))
+        return min(cap, _SMALL_BATCH if n_samples <= _SMALL_BATCH else _BATCH_CHOICES[0])
     padded = {b: -(-n_samples // b) * b for b in _BATCH_CHOICES}
     within = [b for b in _BATCH_CHOICES if padded[b] <= 1.05 * n_samples]
     best = max(within) if within else min(_BATCH_CHOICES, key=lambda b: (padded[b], -b))

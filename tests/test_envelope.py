@@ -182,4 +182,14 @@ def test_slow_conditions_get_smaller_batches_so_cancellation_stays_prompt():
         b = choose_batch(n, substeps)
         assert b == max(256, BATCH_SIZE // substeps) and b & (b - 1) == 0
     assert choose_batch(2000, 1) == choose_batch(2000, 4) == 2048  # the viewer's chunks keep one shape
-    assert choose_batch(100, 64) == 128
+    assert choose_batch(100, 64) == 256
+
+
+def test_small_sample_counts_share_two_compiled_shapes():
+    """Every count up to 2048 maps to one of two batches (256, 2048), so a new small count compiles
+    nothing; padding is at most the work of one 2048 batch."""
+    from nearlimits.core.envelope import choose_batch
+
+    assert {choose_batch(n, 1) for n in range(1, 2049)} == {256, 2048}
+    assert choose_batch(256, 1) == 256 and choose_batch(257, 1) == 2048
+    assert {choose_batch(n, 8) for n in (1, 300, 2048)} == {256, 1024}  # the slow-condition cap still holds

@@ -91,7 +91,8 @@ def test_tire_option_replaces_the_cars_tires(tmp_path, monkeypatch):
     ay = {}
     for label, extra in (("book", []), ("adams", ["--tire", str(data_path("tires", "commonroad-adams.tir"))])):
         out = tmp_path / f"{label}.npz"
-        args = ["envelope", "--vx", "20", "--samples", "256", "--seed", "0", "--out", str(out), *extra]
+        # 2000 samples: the viewer's chunk, whose compiled shape the other envelope tests share
+        args = ["envelope", "--vx", "20", "--samples", "2000", "--seed", "0", "--out", str(out), *extra]
         assert _run(monkeypatch, *args) == 0
         data = np.load(out)
         ay[label] = float(np.abs(data["accel"][:, 1]).max())

@@ -31,10 +31,21 @@ IVX, IVY, IYAW, IROLL = (STATE_NAMES.index(n) for n in ("vx", "vy", "yaw_rate", 
 DT = 1e-3
 
 
+CHAINED_STEPS = 1000
+"""Runs longer than this many steps (whole multiples of it) are chained rollouts of this length:
+the state is all a step depends on, so chaining changes nothing but how many programs compile."""
+
+
 def run(vx, control, mu=1.0, seconds=1.0, vy=0.0, dtype=jnp.float64, car=CAR, dt=DT):
     s0 = initial_state(car, vx, vy, dtype)
+    u = jnp.asarray(control, dtype)
     n = int(round(seconds / dt))
-    return np.asarray(rollout(car, s0, jnp.asarray(control, dtype), mu, n, dt))
+    if n <= CHAINED_STEPS or n % CHAINED_STEPS:
+        return np.asarray(rollout(car, s0, u, mu, n, dt))
+    parts = [np.asarray(rollout(car, s0, u, mu, CHAINED_STEPS, dt))]
+    for _ in range(n // CHAINED_STEPS - 1):
+        parts.append(np.asarray(rollout(car, jnp.asarray(parts[-1][-1], dtype), u, mu, CHAINED_STEPS, dt))[1:])
+    return np.concatenate(parts)
 
 
 def mean_accel(traj, t0, t1, dt=DT):
@@ -140,7 +151,7 @@ def test_opposite_steer_mirrors_the_motion():
 
 
 def test_body_rolls_outward_and_loads_the_outer_wheels():
-    traj = run(15.0, (200.0, 0.0, math.radians(5.0)), seconds=1.5)
+    traj = run(15.0, (200.0, 0.0, math.radians(5.0)), seconds=2.0)
     assert traj[-1, IYAW] > 0.2  # a left turn
     assert traj[-1, IROLL] > 0.005  # positive roll = right (outer) side down
     fz = np.asarray(wheel_forces(CAR, jnp.asarray(traj[-1]), jnp.asarray([200.0, 0.0, math.radians(5.0)]), 1.0)["fz"])

@@ -51,12 +51,12 @@ def test_health_and_landing_over_http(base_url):
 
 
 def test_client_that_disconnects_leaves_no_work_running(base_url):
-    # A vehicle no other test uses, so the request must compile its own sampler (seconds, whatever
-    # ran before in this process) and then sample 6 batches; the client gives up after 1 s and
+    # A vehicle no other test uses (a result no cache holds), 11 batches of 4096 samples (seconds
+    # of work on any machine, plus a compile or cache load); the client gives up after 1 s and
     # closes the connection, and the work stops at its next batch instead of finishing.
     body = {
         "vx": 20.0,
-        "samples": 24576,
+        "samples": 11 * 4096,
         "seed": 11,
         "include_points": False,
         "vehicle": {"name": "disconnect-test", "mass_kg": 1777.0},
