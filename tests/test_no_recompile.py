@@ -5,9 +5,10 @@ chunks in the viewer's steps, a renamed copy of the vehicle and one 0.5 kg heavi
 parameters are inputs of the compiled program, not constants) -- compile nothing: JAX's compile
 log (``jax_log_compiles``) records no "Compiling" line.
 
-Real physics (the 9-DoF sampler) at a small chunk (128 samples instead of the viewer's 2,000: the
-same rule, every chunk one compiled shape, at a sixteenth of the cost). Cost: three compiles in the
-warm-up (or loads from the persistent cache), then ~11k rollouts: about 20-40 s on 2 shared cores.
+Real physics (the 9-DoF sampler) at a small chunk (256 samples, the sampler's small batch, instead
+of the viewer's 2,000: the same rule, every chunk one compiled shape, at an eighth of the cost).
+Cost: three compiles in the warm-up (or loads from the persistent cache), then ~25k rollouts: about
+20-40 s on 2 shared cores.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from nearlimits.core.envelope import substep_speeds
 from nearlimits.services import EnvelopeQuery, Envelopes, ResultCache
 from nearlimits.web.envelope_view import VX_SLIDER_MPS
 
-CHUNK = 128
+CHUNK = 256
 
 
 class _CompileLog(logging.Handler):
