@@ -25,6 +25,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from .._result_cache import cache_root
+
 log = logging.getLogger(__name__)
 
 COMPILE_FLAGS = ("-O1", "-fPIC", "-shared")
@@ -50,9 +52,9 @@ def compiler() -> str | None:
 
 
 def cache_dir() -> Path:
-    """``NEARLIMITS_CACHE_DIR`` or ``~/.cache/nearlimits``, plus ``casadi/``."""
-    root = os.environ.get("NEARLIMITS_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "nearlimits")
-    return Path(root) / "casadi"
+    """``casadi/`` in ``core._result_cache.cache_root()`` (``NEARLIMITS_CACHE_DIR`` or
+    ``~/.cache/nearlimits``)."""
+    return cache_root() / "casadi"
 
 
 def shared_library(symbolic_solver: ca.Function, name: str = "planner") -> Path | None:

@@ -29,7 +29,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .. import raceline as raceline_module
 from .._errors import ParameterError
+from .._result_cache import cached_array
 from ..raceline import RaceLine, line_geometry, line_half_width, min_curvature_offsets, offset_line
 from ..speed_profile import GripLimits
 from ..track import Track
@@ -128,9 +130,17 @@ def _cached(key: tuple, make: Callable):
 
 def min_curvature_n(track: Track, vehicle: VehicleParams) -> np.ndarray:
     """Offsets (m, per track sample) of the minimum-curvature line for ``vehicle`` (its width plus
-    ``core.raceline.MARGIN_M`` from each edge), cached: the QP takes a few seconds."""
-    key = ("offsets", _track_key(track), vehicle)
-    return _cached(key, lambda: min_curvature_offsets(track, line_half_width(vehicle))[0])
+    ``core.raceline.MARGIN_M`` from each edge), cached in this process and on disk
+    (``core._result_cache``): the QP takes a few seconds, and every drive on a race line needs it."""
+    half_width_m = line_half_width(vehicle)
+    key = ("offsets", _track_key(track), half_width_m)
+
+    def solve() -> np.ndarray:
+        disk_key = repr((_track_key(track), float(track.length_m), float(half_width_m))).encode()
+        return cached_array("racelines", disk_key, raceline_module,
+                            lambda: min_curvature_offsets(track, half_width_m)[0])
+
+    return _cached(key, solve)
 
 
 def raceline_profile(track: Track, vehicle: VehicleParams, limits: GripLimits) -> RaceLine:
