@@ -26,11 +26,16 @@ _ENV = "NEARLIMITS_JAX_CACHE"
 _OFF = ("0", "off", "false", "no")
 
 
-def default_cache_dir(environ: dict | None = None) -> Path:
-    """``$XDG_CACHE_HOME/nearlimits/jax``, or ``~/.cache/nearlimits/jax``."""
+def user_cache_root(environ: dict | None = None) -> Path:
+    """``$XDG_CACHE_HOME/nearlimits``, or ``~/.cache/nearlimits``: where every nearlimits cache
+    lives unless its own variable moves it."""
     env = os.environ if environ is None else environ
-    base = env.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "nearlimits" / "jax"
+    return Path(env.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")) / "nearlimits"
+
+
+def default_cache_dir(environ: dict | None = None) -> Path:
+    """``jax/`` in :func:`user_cache_root`."""
+    return user_cache_root(environ) / "jax"
 
 
 def cache_dir_from_env(environ: dict | None = None) -> Path | None:

@@ -11,6 +11,7 @@ two processes computing the same entry at once both end with a whole file.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import logging
@@ -22,15 +23,15 @@ from types import ModuleType
 
 import numpy as np
 
+from ._jit_cache import user_cache_root
+
 log = logging.getLogger(__name__)
 
 
 def cache_root() -> Path:
-    """``NEARLIMITS_CACHE_DIR``, or ``$XDG_CACHE_HOME/nearlimits`` (``~/.cache/nearlimits``)."""
+    """``NEARLIMITS_CACHE_DIR``, or ``_jit_cache.user_cache_root()`` (``~/.cache/nearlimits``)."""
     root = os.environ.get("NEARLIMITS_CACHE_DIR")
-    if root:
-        return Path(root)
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "nearlimits"
+    return Path(root) if root else user_cache_root()
 
 
 def entry_path(namespace: str, key: bytes, computed_by: ModuleType) -> Path:
@@ -55,13 +56,16 @@ def cached_array(namespace: str, key: bytes, computed_by: ModuleType, make: Call
     value = np.asarray(make())
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as handle:
-            np.save(handle, value, allow_pickle=False)
-        os.replace(handle.name, path)
+        fd, staged = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     except OSError as exc:
         log.info("nearlimits: %s entry not cached (%s)", namespace, exc)
-        try:
-            os.unlink(handle.name)
-        except (OSError, NameError):
-            pass
+        return value
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            np.save(handle, value, allow_pickle=False)
+        os.replace(staged, path)
+    except OSError as exc:
+        log.info("nearlimits: %s entry not cached (%s)", namespace, exc)
+        with contextlib.suppress(OSError):
+            os.unlink(staged)
     return value

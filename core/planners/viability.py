@@ -136,7 +136,7 @@ def min_curvature_n(track: Track, vehicle: VehicleParams) -> np.ndarray:
     key = ("offsets", _track_key(track), half_width_m)
 
     def solve() -> np.ndarray:
-        disk_key = repr((_track_key(track), float(track.length_m), float(half_width_m))).encode()
+        disk_key = repr((_track_key(track), float(half_width_m))).encode()
         return cached_array("racelines", disk_key, raceline_module,
                             lambda: min_curvature_offsets(track, half_width_m)[0])
 
