@@ -47,8 +47,17 @@ def smoothed_reference(track: Track, max_pinch: float = DEFAULT_MAX_PINCH, margi
     if not np.any(offset):
         return track
     x, y = track.from_frenet(track.s_m, offset)
-    draft = Track.from_arrays(x, y, track.w_right_m + offset, track.w_left_m - offset, track.name,
-                              step_m=track.step_m, smoothing_m=0.0)
+    try:
+        draft = Track.from_arrays(x, y, track.w_right_m + offset, track.w_left_m - offset, track.name,
+                                  step_m=track.step_m, smoothing_m=0.0)
+    except TrackError as exc:
+        # Where a hairpin's inside edge is nearly a point, the line is clipped onto it and turns
+        # tighter than any circuit: the input track is fine, this reference is not.
+        raise TrackError(
+            f"{track.name}: no Frenet reference with kappa w <= {max_pinch:g} inside this circuit's edges "
+            f"({str(exc).removeprefix(track.name + ': ')} on the smoothed line); the track itself is valid: "
+            f"use it as it is, or a larger max_pinch (at most 0.9)"
+        ) from None
     w_left, w_right = _widths_to_edges(track, draft, x, y)
     moved = Track._finish(track.name, draft.s_m, draft.x_m, draft.y_m, w_right, w_left, draft.length_m)
     after, where = moved.frenet_pinch()

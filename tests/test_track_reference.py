@@ -75,6 +75,14 @@ def test_points_inside_the_track_stay_inside():
     assert np.array_equal(inside_before, inside_after)
 
 
+def test_a_hairpin_round_a_point_is_refused_naming_the_reason():
+    """Inside edge 0.4 m from the centre of a 6 m hairpin: a reference with kappa w <= 0.3 would
+    have to turn tighter than any circuit (TUM's Shanghai has such a corner at s = 4789 m)."""
+    track = stadium(radius_m=6.0, width_m=5.6)
+    with pytest.raises(TrackError, match=r"no Frenet reference with kappa w <= 0.3 .*track itself is valid"):
+        smoothed_reference(track)
+
+
 def test_a_wide_open_circuit_is_returned_unchanged():
     track = stadium(radius_m=60.0, width_m=5.0)
     assert track.frenet_pinch()[0] < 0.1
