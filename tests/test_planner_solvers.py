@@ -113,11 +113,12 @@ def _velocity_rk4(v, u, h):
 
 
 def test_a_truncated_solve_is_kept_only_when_its_plan_follows_the_dynamics(spielberg):
-    """IPOPT starved to 3 iterations a replan (braking into Spielberg T1): some replans stop at the
-    limit. Such an iterate is used (counted as truncated) only when it is a drivable plan: at every
+    """IPOPT starved to 4 iterations a replan (braking into Spielberg T1): some replans stop at the
+    limit (with 3, every replan after the first stopped undrivable, leaving no kept iterate to
+    check). Such an iterate is used (counted as truncated) only when it is a drivable plan: at every
     node the velocities follow from the previous node under the planned accelerations (the NLP's
     own RK4 step) within the 1e-3 consistency tolerance; otherwise the replan is a failure."""
-    planner = make_planner("2di", spielberg, solver="ipopt", max_iter=3, **UNTIMED)
+    planner = make_planner("2di", spielberg, solver="ipopt", max_iter=4, **UNTIMED)
     plan = planner.plan(PlannerState(380.0, 0.0, 0.0, 30.0, 0.0, 0.0))
     h = planner.options.step_s
     kept = 0

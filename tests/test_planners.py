@@ -230,6 +230,10 @@ def test_make_planner_rejects_unknown_names(spielberg):
         make_planner("mpcc", spielberg)
     with pytest.raises(ParameterError, match="step_s"):
         make_planner("2di", spielberg, step_s=0.0)
+    with pytest.raises(ParameterError, match=r"edge_tightening_mps.*\[0(\.0)?, 5(\.0)?\]"):
+        make_planner("2di", spielberg, edge_tightening_mps=-0.1)
+    with pytest.raises(ParameterError, match="edge_tightening_max_m"):
+        make_planner("kinematic", spielberg, edge_tightening_max_m=float("nan"))
 
 
 def test_obstacle_across_the_start_line_is_seen(spielberg):
@@ -254,12 +258,15 @@ def test_plans_stay_on_the_track_braking_into_spielberg_turn_1(spielberg):
     planner = make_planner("2di", spielberg, car, **UNTIMED)
     o = planner.options
     state = PlannerState(387.5, -4.27, 0.0, 32.1, 0.0, 0.0)
+    # the edges are tightened with prediction time (HorizonOptions.edge_tightening_*)
+    tightening = np.minimum(o.edge_tightening_mps * np.arange(o.n_steps + 1) * o.step_s, o.edge_tightening_max_m)
+    assert tightening[-1] > 0.0
     for _ in range(14):
         plan = planner.plan(state)
         assert plan.success, plan.status
         for x in (o.footprint_front_m, -o.footprint_rear_m):
             off = plan.n_m + x * np.sin(plan.xi_rad)
-            y = o.half_width_m * np.cos(plan.xi_rad)
+            y = (o.half_width_m + tightening) * np.cos(plan.xi_rad)
             assert np.all(off[1:] + y[1:] <= spielberg.width_left(plan.s_m[1:]) + 0.02)
             assert np.all(off[1:] - y[1:] >= -spielberg.width_right(plan.s_m[1:]) - 0.02)
         # the plan's speeds respect the viability bound: this start is 1.8 m/s above the profile, and

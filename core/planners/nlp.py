@@ -9,6 +9,7 @@ On the grid t_k = k step_s, k = 0..N, with the planner's own model in Frenet coo
                + rho (e_k + e_k^2) + rho (eo_k + eo_k^2) + 0.1 rho (ev_k + ev_k^2)   exact penalties
     subject to x_{k+1} = RK4(f, x_k, u_k, step_s)
                -w_right(s_k) - e_k <= corner_j(n_k, xi_k) <= w_left(s_k) + e_k   4 footprint corners
+                   (half-width grown by min(rate t_k, cap), ``HorizonOptions.edge_tightening_*``)
                side_o (n - n_o) >= a_n (1 - x^4) - eo_k, x = (s - s_o) / (1.4 a_s)   obstacle clearance
                v_k <= v_max(s_k, n_k) + ev_k, k = 1..N       viability bound (linear in s and n near the guess)
                model constraints (accelerations, steering...)
@@ -174,14 +175,16 @@ class _Layout:
         return m
 
 
-def _track_rows(lay: _Layout, model: FrenetModel, o: HorizonOptions, x, e, ev, lin, last: bool) -> int:
-    """Node rows: footprint corners inside the track, soft state bounds, viability bound."""
+def _track_rows(lay: _Layout, model: FrenetModel, o: HorizonOptions, x, e, ev, lin, last: bool, t_k: float) -> int:
+    """Node rows at prediction time ``t_k`` (s): footprint corners inside the track, soft state
+    bounds, viability bound."""
     rows = 0
     s_k, n_k, xi_k = x[0], x[1], x[2]
+    hw = o.half_width_m + min(o.edge_tightening_mps * t_k, o.edge_tightening_max_m)
     if o.footprint_front_m == 0.0 and o.footprint_rear_m == 0.0:
-        corners = [(n_k + o.half_width_m, n_k - o.half_width_m)]
+        corners = [(n_k + hw, n_k - hw)]
     else:
-        y = o.half_width_m * ca.cos(xi_k)
+        y = hw * ca.cos(xi_k)
         corners = [(n_k + c * ca.sin(xi_k) + y, n_k + c * ca.sin(xi_k) - y)
                    for c in (o.footprint_front_m, -o.footprint_rear_m)]
     for left_edge, right_edge in corners:
@@ -256,7 +259,7 @@ def build_staged_nlp(model: FrenetModel, options: HorizonOptions, n_obstacle_slo
             lay.con(nxt, 0.0, 0.0)
         rows = 0
         if k > 0:
-            rows += _track_rows(lay, model, o, X[k], E[k], EV[k], lambda row, s, k=k: lin(k, row, s), k == N)
+            rows += _track_rows(lay, model, o, X[k], E[k], EV[k], lambda row, s, k=k: lin(k, row, s), k == N, k * h)
         if k < N and M > 0:
             rows += _obstacle_rows(lay, o, X[k], x_next, EO[k], P_obs, M)
         if k < N:

@@ -35,6 +35,16 @@ class HorizonOptions:
     track limits, m. With both 0 the car is a disc of radius half_width_m; otherwise each of the
     4 corners (x in {front, -rear}, y = +-half_width) must stay inside: n + x sin(xi) +- y cos(xi)
     (a car 0.3 rad off the track heading puts a front corner l_f sin(0.3) = 0.35 m further out)."""
+    edge_tightening_mps: float = 0.2
+    edge_tightening_max_m: float = 0.3
+    """Track-limit tightening with prediction time: node k keeps min(rate t_k, cap) m more than
+    ``half_width_m`` from each edge (m/s, m; 0 at the start node, so the car may still use the
+    full width it is already at). A prediction's lateral error grows with its time ahead, and a
+    plan that grazes an edge 1-2 s ahead leaves no room for it: each replan then starts a few cm
+    further out than the last one predicted, at saturated lateral grip, and the car touches the
+    edge (measured on wet corner exits: ~0.13 m/s of outward drift per replan). A margin that
+    shrinks as the node comes closer absorbs that error one replan at a time, the constraint
+    tightening of robust MPC. 0 and 0: the plain constraint (docs/near-limit-laps.md)."""
     obstacle_margin_m: float = 0.3
     """Extra clearance kept from obstacles, m."""
     max_obstacles: int = 6
@@ -78,6 +88,8 @@ class HorizonOptions:
             raise ParameterError("horizon_s",
                                  f"must be 2 to 200 whole steps of step_s ({self.step_s} s), got {self.horizon_s} s")
         check_number("half_width_m", self.half_width_m, 0.0, 3.0, "m")
+        check_number("edge_tightening_mps", self.edge_tightening_mps, 0.0, 5.0, "m/s")
+        check_number("edge_tightening_max_m", self.edge_tightening_max_m, 0.0, 2.0, "m")
         check_number("half_length_m", self.half_length_m, 0.0, 10.0, "m")
         check_number("footprint_front_m", self.footprint_front_m, 0.0, 10.0, "m")
         check_number("footprint_rear_m", self.footprint_rear_m, 0.0, 10.0, "m")
