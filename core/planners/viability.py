@@ -132,12 +132,11 @@ def min_curvature_n(track: Track, vehicle: VehicleParams) -> np.ndarray:
     """Offsets (m, per track sample) of the minimum-curvature line for ``vehicle`` (its width plus
     ``core.raceline.MARGIN_M`` from each edge), cached in this process and on disk
     (``core._result_cache``): the QP takes a few seconds, and every drive on a race line needs it."""
-    half_width_m = line_half_width(vehicle)
+    half_width_m = float(line_half_width(vehicle))
     key = ("offsets", _track_key(track), half_width_m)
 
     def solve() -> np.ndarray:
-        disk_key = repr((_track_key(track), float(half_width_m))).encode()
-        return cached_array("racelines", disk_key, raceline_module,
+        return cached_array("racelines", repr(key).encode(), raceline_module,
                             lambda: min_curvature_offsets(track, half_width_m)[0])
 
     return _cached(key, solve)
