@@ -219,13 +219,40 @@ def derivatives(vehicle: VehicleParams, state, control, mu):
     return _fields_last(d)
 
 
-def _rk4_t(vehicle: VehicleParams, s, u, mu, dt):
+_RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+_RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
+
+
+def _rk4_t(vehicle: VehicleParams, s, u, mu, dt, stage_loop: bool | None = None):
+    """One RK4 step, field-major. One state (14,) runs its four stages as a loop over one compiled
+    derivative (``stage_loop`` None: for one state; True/False force a form): unrolled, XLA
+    compiles the ~2500-op tire and body model four times per sub-step and fuses it worse for
+    scalars (several times the compile time and the run time of the loop). A batch keeps the
+    unrolled stages, which XLA vectorises better than a loop body. Both forms do the same
+    arithmetic in the same order (they agree to float64 rounding). Measurements: BENCHMARKS.md."""
+    if stage_loop if stage_loop is not None else s.ndim == 1:
+        return _rk4_stage_loop(vehicle, s, u, mu, dt)
     f = functools.partial(_derivatives_t, vehicle)
     k1 = f(s, u, mu)
     k2 = f(s + 0.5 * dt * k1, u, mu)
     k3 = f(s + 0.5 * dt * k2, u, mu)
     k4 = f(s + dt * k3, u, mu)
     return s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _rk4_stage_loop(vehicle: VehicleParams, s, u, mu, dt):
+    """:func:`_rk4_t` with its stages in a ``lax.scan``: k_i = f(s + c_i dt k_(i-1)), summed with
+    weights 1, 2, 2, 1 (c_1 = 0 and k_0 = 0, so the first stage reads s itself)."""
+    coef = jnp.stack([jnp.asarray(_RK4_NODES, s.dtype) * dt, jnp.asarray(_RK4_WEIGHTS, s.dtype)], axis=1)
+
+    def stage(carry, c):
+        k, total = carry
+        k = _derivatives_t(vehicle, s + c[0] * k, u, mu)
+        return (k, total + c[1] * k), None
+
+    zero = jnp.zeros_like(s)
+    (_, total), _ = jax.lax.scan(stage, (zero, zero), coef)
+    return s + (dt / 6.0) * total
 
 
 def rk4_step(vehicle: VehicleParams, state, control, mu, dt):
@@ -280,8 +307,8 @@ def substeps_for_speed(vehicle: VehicleParams, v_mps: float, dt: float = 1e-3) -
     return n
 
 
-def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
-    """Field-major kernel of :func:`step`: s (14, *batch)."""
+def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None, stage_loop: bool | None = None):
+    """Field-major kernel of :func:`step`: s (14, *batch); ``stage_loop`` as :func:`_rk4_t`."""
     if substeps is None:
         concrete = isinstance(vehicle.mass_kg, (int, float))
         stiffness, brake = _wheel_mode_rates(vehicle, math if concrete else jnp)
@@ -290,12 +317,14 @@ def _step_t(vehicle: VehicleParams, s, u, mu, dt: float, substeps: int | None):
         h = dt / n.astype(s.dtype)
         # Each state of a batch takes its own n sub-steps: the loop runs to the largest n and
         # leaves a state unchanged once its own count is done.
-        new = jax.lax.fori_loop(0, jnp.max(n), lambda i, x: jnp.where(i < n, _rk4_t(vehicle, x, u, mu, h), x), s)
+        new = jax.lax.fori_loop(
+            0, jnp.max(n), lambda i, x: jnp.where(i < n, _rk4_t(vehicle, x, u, mu, h, stage_loop), x), s
+        )
     else:
         h = dt / substeps
         new = s
         for _ in range(substeps):
-            new = _rk4_t(vehicle, new, u, mu, h)
+            new = _rk4_t(vehicle, new, u, mu, h, stage_loop)
     return jnp.where(s[IVX] < V_STOP_MPS, s, new)
 
 
@@ -338,7 +367,9 @@ def _single_step(vehicle: VehicleParams, dt: float, substeps: int | None):
     ``jax.vmap`` of the single-state code would batch every scalar op along a (B, 14) batch-major
     array; the custom_vmap rule instead calls the batched kernel once on the whole batch (2-3x
     faster on CPU). custom_vmap has no reverse-mode rule of its own, so a custom_jvp on top
-    differentiates the plain single-state code: grad, jacfwd and jacrev work as before.
+    differentiates the plain single-state code: grad, jacfwd and jacrev work as before. The jvp
+    keeps RK4's stages unrolled: eager reverse mode compiles about half as long through them as
+    through the transposed stage loop.
     """
 
     def plain(state, control, mu):
@@ -363,7 +394,7 @@ def _single_step(vehicle: VehicleParams, dt: float, substeps: int | None):
 
     @f.defjvp
     def _jvp(primals, tangents):
-        return jax.jvp(plain, primals, tangents)
+        return jax.jvp(lambda *args: _step_t(vehicle, *args, dt, substeps, stage_loop=False), primals, tangents)
 
     return f
 

@@ -104,6 +104,17 @@ def test_batched_vmapped_and_single_state_steps_agree(monkeypatch):
     np.testing.assert_allclose(np.asarray(adaptive), one_by_one, rtol=0, atol=1e-12)
 
 
+def test_one_state_runs_the_same_rk4_as_a_batch():
+    """One state's RK4 stages run as a loop (fast to compile), a batch's unrolled: both are the
+    same classical RK4, so the two forms agree to float64 rounding on a state near the limits."""
+    state0 = model.initial_state(VEHICLE, 15.0, 0.6, jnp.float64)
+    u = jnp.asarray(CONTROLS[1], jnp.float64)
+    looped = jax.jit(lambda s: model._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=True))(state0)
+    unrolled = jax.jit(lambda s: model._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=False))(state0)
+    assert not np.array_equal(np.asarray(looped), np.asarray(state0))
+    np.testing.assert_allclose(np.asarray(looped), np.asarray(unrolled), rtol=1e-14, atol=1e-14)
+
+
 def test_float32_stays_float32_under_strict_promotion():
     state0 = model.initial_state(VEHICLE, 20.0, 0.0, jnp.float32)
     controls = jnp.asarray(CONTROLS[:4], jnp.float32)
@@ -114,11 +125,23 @@ def test_float32_stays_float32_under_strict_promotion():
 
 
 def test_step_stays_differentiable():
-    """The vmap rule on step must not cost autodiff: grad and jacfwd agree."""
+    """The vmap rule on step must not cost autodiff: reverse mode through step gives the Jacobian
+    that central differences of step itself give."""
     state0 = model.initial_state(VEHICLE, 20.0, 0.0, jnp.float64)
     u = jnp.asarray([500.0, -200.0, 0.1])
-    jac_rev = jax.jacrev(lambda c: model.step(VEHICLE, state0, c, 1.0, DT, 1))(u)
-    jac_fwd = jax.jacfwd(lambda c: model.step(VEHICLE, state0, c, 1.0, DT, 1))(u)
-    np.testing.assert_allclose(np.asarray(jac_rev), np.asarray(jac_fwd), rtol=1e-9, atol=1e-12)
+
+    def step_of(c):
+        return model.step(VEHICLE, state0, c, 1.0, DT, 1)
+
+    jac_rev = np.asarray(jax.jacrev(step_of)(u))
+    # Steps small against each control's scale (N m, N m, rad) and large against float64 rounding.
+    h = np.array([1.0, 1.0, 1e-5])
+    dus = h[:, None] * np.eye(3)
+    columns = [(np.asarray(step_of(u + du)) - np.asarray(step_of(u - du))) / (2 * du.max()) for du in dus]
+    jac_fd = np.stack(columns, axis=1)
+    scale = np.max(np.abs(jac_fd), axis=0)
+    assert np.all(scale > 0.0)
+    # The two agree to ~2e-9 of each column's largest entry (the differences' truncation error).
+    assert np.all(np.max(np.abs(jac_rev - jac_fd), axis=0) <= 1e-6 * scale)
     # More drive torque -> more forward speed after one step.
     assert float(jac_rev[model.IVX, 0]) > 0.0
