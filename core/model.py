@@ -226,10 +226,10 @@ _RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 def _rk4_t(vehicle: VehicleParams, s, u, mu, dt, stage_loop: bool | None = None):
     """One RK4 step, field-major. One state (14,) runs its four stages as a loop over one compiled
     derivative (``stage_loop`` None: for one state; True/False force a form): unrolled, XLA
-    compiles the ~2500-op tire and body model four times per sub-step and fuses it worse for
-    scalars (several times the compile time and the run time of the loop). A batch keeps the
-    unrolled stages, which XLA vectorises better than a loop body. Both forms do the same
-    arithmetic in the same order (they agree to float64 rounding). Measurements: BENCHMARKS.md."""
+    compiles the ~2500-op tire and body model four times per sub-step (about 3.5x the compile
+    time, for the same run time). A batch keeps the unrolled stages, which XLA vectorises far
+    better than a loop body. Both forms do the same arithmetic in the same order (they agree to
+    float64 rounding). Measurements: BENCHMARKS.md."""
     if stage_loop if stage_loop is not None else s.ndim == 1:
         return _rk4_stage_loop(vehicle, s, u, mu, dt)
     f = functools.partial(_derivatives_t, vehicle)
