@@ -1,6 +1,6 @@
 """BENCHMARK BASELINE ONLY: the project's 9-DoF model executed by numpy instead of JAX.
 
-Not a second copy of the physics: the source of nearlimits/core/model.py and core/tire.py is
+Not a second copy of the physics: the source of nearlimits/core/_body.py, _integration.py and tire.py is
 loaded with ``jax.numpy`` replaced by ``numpy`` (the code is written against the shared
 numpy/jax.numpy API), so the numbers are those of the one model, run the way a plain numpy user
 would run it: a Python loop over 1 ms RK4 steps on a (14, n) field-major batch. Used only by
@@ -33,16 +33,23 @@ def _load(name: str, path: Path, replacements: dict[str, str]):
 
 
 def numpy_model():
-    """The model module, numpy-backed (cached in sys.modules)."""
+    """The model (body and integration) numpy-backed, as one namespace (cached in sys.modules)."""
     if "nearlimits.core._bench_numpy_model" in sys.modules:
         return sys.modules["nearlimits.core._bench_numpy_model"]
     import nearlimits.core  # noqa: F401  (package context for the relative imports)
 
-    _load("_bench_numpy_tire", _CORE / "tire.py", {"import jax.numpy as jnp": "import numpy as jnp"})
-    return _load("_bench_numpy_model", _CORE / "model.py", {
-        "import jax.numpy as jnp": "import numpy as jnp",
+    numpy_jnp = {"import jax.numpy as jnp": "import numpy as jnp"}
+    _load("_bench_numpy_tire", _CORE / "tire.py", numpy_jnp)
+    body = _load("_bench_numpy_body", _CORE / "_body.py", {
+        **numpy_jnp,
         "from .tire import": "from ._bench_numpy_tire import",
     })
+    model = _load("_bench_numpy_model", _CORE / "_integration.py", {
+        **numpy_jnp,
+        "from ._body import": "from ._bench_numpy_body import",
+    })
+    model.initial_state = body.initial_state
+    return model
 
 
 def rollout_accelerations(vehicle, vx_mps: float, controls: np.ndarray, mu: float = 1.0, n_steps: int = 100,

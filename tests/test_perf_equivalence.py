@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from nearlimits.core import _fastmath, berline, model
+from nearlimits.core import _fastmath, _integration, berline, model
 
 VEHICLE = berline()
 N_STEPS = 100
@@ -90,8 +90,8 @@ def test_batched_vmapped_and_single_state_steps_agree(monkeypatch):
     vmapped = jax.vmap(lambda u: model.step(VEHICLE, state0, u, 0.8, DT, 2))(controls)
     single = [np.asarray(model.step(VEHICLE, state0, controls[0], 0.8, DT, 2))]
     traces = []
-    kernel = model._step_t
-    monkeypatch.setattr(model, "_step_t", lambda *args: traces.append(1) or kernel(*args))
+    kernel = _integration._step_t
+    monkeypatch.setattr(_integration, "_step_t", lambda *args: traces.append(1) or kernel(*args))
     single = np.stack(single + [np.asarray(model.step(VEHICLE, state0, u, 0.8, DT, 2)) for u in controls[1:]])
     monkeypatch.undo()
     assert traces == []
@@ -109,8 +109,8 @@ def test_one_state_runs_the_same_rk4_as_a_batch():
     same classical RK4, so the two forms agree to float64 rounding on a state near the limits."""
     state0 = model.initial_state(VEHICLE, 15.0, 0.6, jnp.float64)
     u = jnp.asarray(CONTROLS[1], jnp.float64)
-    looped = jax.jit(lambda s: model._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=True))(state0)
-    unrolled = jax.jit(lambda s: model._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=False))(state0)
+    looped = jax.jit(lambda s: _integration._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=True))(state0)
+    unrolled = jax.jit(lambda s: _integration._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=False))(state0)
     assert not np.array_equal(np.asarray(looped), np.asarray(state0))
     np.testing.assert_allclose(np.asarray(looped), np.asarray(unrolled), rtol=1e-14, atol=1e-14)
 
