@@ -11,7 +11,7 @@ import jax
 import jax.custom_batching
 import jax.numpy as jnp
 
-from ._body import _OMEGA_BRAKE_RAD_S, IVX, V_STOP_MPS, _derivatives_t, _fields_first, _fields_last
+from ._body import _OMEGA_BRAKE_RAD_S, IVX, STATE_SIZE, V_STOP_MPS, _derivatives_t, _fields_first, _fields_last
 from ._errors import ParameterError
 from .vehicle import VehicleParams
 
@@ -24,18 +24,24 @@ A condition that needs more (a very stiff tire, a very light wheel, at low speed
 :func:`step` clips to it."""
 
 
+STAGE_LOOP_MAX_STATES = 256
+"""Batches of at most this many states integrate RK4's stages as a loop (:func:`_rk4_t`): a
+program over so few states is compile-bound (a 256-row sampler batch compiles in about half the
+time as a loop, and a call runs 0.1-0.7 s longer); larger ones are run-bound and unroll."""
+
 _RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 _RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 
 
 def _rk4_t(vehicle: VehicleParams, s, u, mu, dt, stage_loop: bool | None = None):
-    """One RK4 step, field-major. One state (14,) runs its four stages as a loop over one compiled
-    derivative (``stage_loop`` None: for one state; True/False force a form): unrolled, XLA
-    compiles the ~2500-op tire and body model four times per sub-step (about 3.5x the compile
-    time, for the same run time). A batch keeps the unrolled stages, which XLA vectorises far
-    better than a loop body. Both forms do the same arithmetic in the same order (they agree to
-    float64 rounding). Measurements: BENCHMARKS.md."""
-    loop = s.ndim == 1 if stage_loop is None else stage_loop
+    """One RK4 step, field-major. Up to ``STAGE_LOOP_MAX_STATES`` states run the four stages as a
+    loop over one compiled derivative (``stage_loop`` None: by that rule; True/False force a
+    form): unrolled, XLA compiles the ~2500-op tire and body model four times per sub-step (about
+    2-3.5x the compile time). A larger batch keeps the unrolled stages, which XLA vectorises far
+    better than a loop body; at a few hundred states the loop's extra run time is a fraction of
+    a second against seconds of compile saved. Both forms do the same arithmetic in the same order
+    (they agree to float64 rounding). Measurements: BENCHMARKS.md."""
+    loop = s.size <= STATE_SIZE * STAGE_LOOP_MAX_STATES if stage_loop is None else stage_loop
     if loop:
         return _rk4_stage_loop(vehicle, s, u, mu, dt)
     f = functools.partial(_derivatives_t, vehicle)
@@ -49,11 +55,12 @@ def _rk4_t(vehicle: VehicleParams, s, u, mu, dt, stage_loop: bool | None = None)
 def _rk4_stage_loop(vehicle: VehicleParams, s, u, mu, dt):
     """:func:`_rk4_t` with its stages in a ``lax.scan``: k_i = f(s + c_i dt k_(i-1)), summed with
     weights 1, 2, 2, 1 (c_1 = 0 and k_0 = 0, so the first stage reads s itself)."""
-    coef = jnp.stack([jnp.asarray(_RK4_NODES, s.dtype) * dt, jnp.asarray(_RK4_WEIGHTS, s.dtype)], axis=1)
+    coef = jnp.stack([jnp.asarray(_RK4_NODES, s.dtype), jnp.asarray(_RK4_WEIGHTS, s.dtype)], axis=1)
 
     def stage(carry, c):
         k, total = carry
-        k = _derivatives_t(vehicle, s + c[0] * k, u, mu)
+        # dt may be one step per state (the speed-adaptive sub-steps of a batch): (c_i dt) k.
+        k = _derivatives_t(vehicle, s + (c[0] * dt) * k, u, mu)
         return (k, total + c[1] * k), None
 
     zero = jnp.zeros_like(s)

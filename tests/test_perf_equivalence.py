@@ -105,14 +105,24 @@ def test_batched_vmapped_and_single_state_steps_agree(monkeypatch):
 
 
 def test_one_state_runs_the_same_rk4_as_a_batch():
-    """One state's RK4 stages run as a loop (fast to compile), a batch's unrolled: both are the
-    same classical RK4, so the two forms agree to float64 rounding on a state near the limits."""
+    """Small batches run RK4's stages as a loop (fast to compile), large ones unrolled: both are
+    the same classical RK4, so the two forms agree to float64 rounding on a state near the limits,
+    and on a batch whose states take their own sub-step lengths (the speed-adaptive step: a slow
+    state needs more, shorter sub-steps than a fast one)."""
     state0 = model.initial_state(VEHICLE, 15.0, 0.6, jnp.float64)
     u = jnp.asarray(CONTROLS[1], jnp.float64)
     looped = jax.jit(lambda s: _integration._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=True))(state0)
     unrolled = jax.jit(lambda s: _integration._rk4_t(VEHICLE, s, u, 0.8, DT, stage_loop=False))(state0)
     assert not np.array_equal(np.asarray(looped), np.asarray(state0))
     np.testing.assert_allclose(np.asarray(looped), np.asarray(unrolled), rtol=1e-14, atol=1e-14)
+    mixed = jnp.stack([model.initial_state(VEHICLE, 1.0, 0.0, jnp.float64), state0], axis=1)  # (14, 2)
+    controls = jnp.asarray(CONTROLS[:2], jnp.float64).T
+    forms = [
+        jax.jit(lambda s, loop=loop: _integration._step_t(VEHICLE, s, controls, 0.8, DT, None, loop))(mixed)
+        for loop in (True, False)
+    ]
+    assert not np.array_equal(np.asarray(forms[0]), np.asarray(mixed))
+    np.testing.assert_allclose(np.asarray(forms[0]), np.asarray(forms[1]), rtol=1e-14, atol=1e-14)
 
 
 def test_float32_stays_float32_under_strict_promotion():
