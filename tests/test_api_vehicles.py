@@ -76,9 +76,11 @@ def test_uploaded_vehicles_are_listed_beside_the_presets(client, uploaded):
     assert d["params"]["mass_kg"] == berline().mass_kg
 
 
-ENVELOPE_SAMPLES = 2000
-"""test_tir's cloud size at the same 20 m/s: the book and the CommonRoad tire's sampler programs
-(one per tire structure and batch of 2048) are compiled once for both files, not twice more for 256."""
+ENVELOPE_SAMPLES = 256
+"""test_tir's cloud size at the same 20 m/s, the sampler's smallest batch: the book and the
+CommonRoad tire's programs (one per tire structure) are compiled once for both files, and fastest.
+The same controls drive both tires, so the widening shows as clearly as in a large cloud: max
+|a_Y| 1.18x and the fitted beta 1.19-1.20x at 256 samples (seeds 0-2), 1.17x and 1.19x at 2000."""
 
 
 def _max_abs_ay(client, vehicle) -> float:

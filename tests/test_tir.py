@@ -267,7 +267,8 @@ def test_a_grippier_tire_file_widens_the_envelope():
     out = {}
     for name in ("pacejka-2006-205-60R15.tir", "commonroad-adams.tir"):
         car = berline().replace(tire=read_tir(data_path("tires", name)).tire)
-        accel = np.asarray(sample_envelope(car, 20.0, 0.0, 1.0, 2000, seed=0).accel, dtype=float)
+        # 256 samples, the sampler's smallest batch (test_api_vehicles.ENVELOPE_SAMPLES, the same programs)
+        accel = np.asarray(sample_envelope(car, 20.0, 0.0, 1.0, 256, seed=0).accel, dtype=float)
         out[name] = (np.abs(accel[:, 1]).max(), fit_ellipse(accel)[1])
     book, grippy = out["pacejka-2006-205-60R15.tir"], out["commonroad-adams.tir"]
     assert grippy[0] > 1.08 * book[0] and grippy[1] > 1.08 * book[1]
