@@ -431,12 +431,13 @@ def test_2di_segment_stays_on_track(mpc_segment):
 
 
 def test_obstacle_on_the_racing_line_is_avoided(spielberg, mpc_segment):
-    # put a 1 m disc where the obstacle-free run passed 200 m into the segment
+    """A 1 m disc where the obstacle-free run passed 200 m into the segment; the run with it stops
+    100 m past the disc (300 m, not the segment's 400: the last 100 m cannot touch it)."""
     r = mpc_segment.replay
     s, n = spielberg.to_frenet(np.asarray(r["X"]), np.asarray(r["Y"]))
     i = int(np.argmin(np.abs(s - 700.0)))
     ob = Obstacle(float(s[i]), float(n[i]), 1.0)
-    res = drive(spielberg, "2di", obstacles=(ob,), **SEGMENT)
+    res = drive(spielberg, "2di", obstacles=(ob,), **(SEGMENT | {"distance_m": 300.0}))
     m = res.metrics
     assert m["completed"]
     assert m["collisions"] == 0
