@@ -115,9 +115,10 @@ class TrackingGains:
     slip_hard: float = 0.20
     """Slip ratio magnitude where the slip limiter has removed all of an axle's torque."""
     beta_soft_rad: float = 0.04
-    """Side-slip angle where the rear brakes start to come off, rad (2.3 deg)."""
+    """Side-slip angle where the rear brakes start to come off (their torque moving to the front
+    wheels), rad (2.3 deg)."""
     beta_hard_rad: float = 0.08
-    """Side-slip angle where the rear brakes are fully off, rad (4.6 deg)."""
+    """Side-slip angle where the rear brakes are fully off, all their torque on the front, rad (4.6 deg)."""
     drive_friction_share: float = 0.85
     """Drive force on an axle is limited to what is left inside this share of its friction circle
     beside the lateral force the turn needs (lateral grip first; braking keeps the full circle)."""

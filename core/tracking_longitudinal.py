@@ -101,7 +101,10 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
     compensated. The wheels' own inertia is spun up with the car. A slip limiter (ABS / traction
     control, from the wheel-speed sensors) scales an axle's torque down between ``slip_soft`` and
     ``slip_hard``; the rear brakes come off as the side-slip angle grows from ``beta_soft_rad`` to
-    ``beta_hard_rad`` (a sliding rear axle has no lateral grip to spare). Clipped to the control box.
+    ``beta_hard_rad`` (a sliding rear axle has no lateral grip to spare), and the brake torque they
+    release goes to the front wheels, before the front slip limiter (brake-force distribution, as a
+    car's EBD does): the deceleration the plan needs then still comes from the axle that has grip,
+    instead of the car arriving at the corner too fast. Clipped to the control box.
     """
     vx, vy, r = state[IVX], state[IVY], state[IYAW]
     rw = vehicle.wheel_radius_m
@@ -127,7 +130,8 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
     scale_r = jnp.clip((gains.slip_hard - jnp.maximum(slip[2], slip[3])) / span, 0.0, 1.0)
     beta = jnp.abs(jnp.arctan2(vy, jnp.maximum(vx, 0.1)))
     scale_beta = jnp.clip((gains.beta_hard_rad - beta) / (gains.beta_hard_rad - gains.beta_soft_rad), 0.0, 1.0)
-    t_f = t_f * scale_f
+    released = jnp.where(t_r < 0.0, t_r * (1.0 - scale_beta), 0.0)  # brake torque the side-slip takes off the rear
+    t_f = (t_f + released) * scale_f
     t_r = t_r * scale_r * jnp.where(t_r < 0.0, scale_beta, 1.0)
     lo, hi = vehicle.control_lower, vehicle.control_upper
     return jnp.clip(t_f, lo[0], hi[0]), jnp.clip(t_r, lo[1], hi[1])

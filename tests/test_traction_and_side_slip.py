@@ -202,3 +202,35 @@ def test_full_throttle_drive_is_sized_on_the_load_of_the_road(mu):
     assert gains.drive_friction_share * mu * fzf < 2.0 * car.torque_front_max_nm / car.wheel_radius_m
     assert float(ff) == pytest.approx(gains.drive_friction_share * mu * fzf, rel=1e-6)
     assert float(fr) == 0.0  # no motor on the rear axle
+
+
+def test_side_slip_moves_the_rear_brakes_to_the_front():
+    """Braking with the rear axle sliding: its brakes come off (beta_soft_rad to beta_hard_rad of
+    side-slip) and the brake torque they release goes to the front wheels, so the car still
+    decelerates as planned. Without the transfer a braking turn at 0.07-0.09 rad of side-slip
+    decelerated at 5-6 m/s^2 against 6.5-7.3 planned and ran 6.9 m wide (Silverstone,
+    docs/near-limit-laps.md)."""
+    import jax.numpy as jnp
+
+    from nearlimits.core.model import STATE_SIZE
+    from nearlimits.core.tracking_longitudinal import wheel_torques
+
+    car, gains, vx, a_cmd = berline(), TrackingGains(), 20.0, -4.0
+    ff, fr = 0.6 * car.mass_kg * a_cmd, 0.4 * car.mass_kg * a_cmd  # axle brake forces, N (inside the torque box)
+    inertia = car.wheel_inertia_kgm2 * a_cmd / car.wheel_radius_m
+    nominal_f = 0.5 * ff * car.wheel_radius_m + inertia
+    nominal_r = 0.5 * fr * car.wheel_radius_m + inertia
+
+    def torques(beta):
+        s = np.zeros(STATE_SIZE)
+        s[3], s[4] = vx, vx * math.tan(beta)
+        s[10:14] = vx / car.wheel_radius_m  # rolling without slip: the slip limiter stays out
+        t_f, t_r = wheel_torques(car, gains, jnp.asarray(s), 0.0, ff, fr, 0.0, a_cmd)
+        return float(t_f), float(t_r)
+
+    assert torques(0.0) == pytest.approx((nominal_f, nominal_r), rel=1e-12)
+    t_f, t_r = torques(1.5 * gains.beta_hard_rad)
+    assert t_r == 0.0 and t_f == pytest.approx(nominal_f + nominal_r, rel=1e-12)
+    halfway = torques(0.5 * (gains.beta_soft_rad + gains.beta_hard_rad))
+    assert halfway[1] == pytest.approx(0.5 * nominal_r, rel=1e-9)
+    assert sum(halfway) == pytest.approx(nominal_f + nominal_r, rel=1e-12)  # the total brake torque is kept
