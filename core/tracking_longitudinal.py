@@ -130,8 +130,8 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
     scale_r = jnp.clip((gains.slip_hard - jnp.maximum(slip[2], slip[3])) / span, 0.0, 1.0)
     beta = jnp.abs(jnp.arctan2(vy, jnp.maximum(vx, 0.1)))
     scale_beta = jnp.clip((gains.beta_hard_rad - beta) / (gains.beta_hard_rad - gains.beta_soft_rad), 0.0, 1.0)
-    released = jnp.where(t_r < 0.0, t_r * (1.0 - scale_beta), 0.0)  # brake torque the side-slip takes off the rear
-    t_f = (t_f + released) * scale_f
-    t_r = t_r * scale_r * jnp.where(t_r < 0.0, scale_beta, 1.0)
+    rear_kept = jnp.where(t_r < 0.0, scale_beta, 1.0)  # the side-slip takes brake torque off the rear ...
+    t_f = (t_f + t_r * (1.0 - rear_kept)) * scale_f  # ... and the front wheels take it
+    t_r = t_r * scale_r * rear_kept
     lo, hi = vehicle.control_lower, vehicle.control_upper
     return jnp.clip(t_f, lo[0], hi[0]), jnp.clip(t_r, lo[1], hi[1])
