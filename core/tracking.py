@@ -119,6 +119,13 @@ class TrackingGains:
     wheels), rad (2.3 deg)."""
     beta_hard_rad: float = 0.08
     """Side-slip angle where the rear brakes are fully off, all their torque on the front, rad (4.6 deg)."""
+    spin_soft_rad: float = 0.10
+    """Side-slip angle where the front brakes start to come off too, rad (5.7 deg): past the rear's
+    release the car is no longer cornering but starting to spin, and braking keeps the load off
+    the rear axle that would stop it."""
+    spin_hard_rad: float = 0.20
+    """Side-slip angle where no brake is left on, rad (11.5 deg): the planners' own bound of a
+    controllable side-slip, |v_y| <= 0.2 v_x (the paper's)."""
     drive_friction_share: float = 0.85
     """Drive force on an axle is limited to what is left inside this share of its friction circle
     beside the lateral force the turn needs (lateral grip first; braking keeps the full circle)."""

@@ -104,7 +104,11 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
     ``beta_hard_rad`` (a sliding rear axle has no lateral grip to spare), and the brake torque they
     release goes to the front wheels, before the front slip limiter (brake-force distribution, as a
     car's EBD does): the deceleration the plan needs then still comes from the axle that has grip,
-    instead of the car arriving at the corner too fast. Clipped to the control box.
+    instead of the car arriving at the corner too fast. Past ``spin_soft_rad`` the car is starting
+    to spin: the front brakes come off too, fully at ``spin_hard_rad``, so that the load they move
+    forward returns to the rear tires (stability before deceleration, as a car's ESC decides; at
+    the end of Sochi's curved back straight, braking from 62 m/s, the car spun with them on).
+    Clipped to the control box.
     """
     vx, vy, r = state[IVX], state[IVY], state[IYAW]
     rw = vehicle.wheel_radius_m
@@ -134,4 +138,6 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
     t_f = (t_f + t_r * (1.0 - rear_kept)) * scale_f  # ... and the front wheels take it
     t_r = t_r * scale_r * rear_kept
     lo, hi = vehicle.control_lower, vehicle.control_upper
-    return jnp.clip(t_f, lo[0], hi[0]), jnp.clip(t_r, lo[1], hi[1])
+    t_f = jnp.clip(t_f, lo[0], hi[0])
+    spin_kept = jnp.clip((gains.spin_hard_rad - beta) / (gains.spin_hard_rad - gains.spin_soft_rad), 0.0, 1.0)
+    return jnp.where(t_f < 0.0, t_f * spin_kept, t_f), jnp.clip(t_r, lo[1], hi[1])

@@ -229,8 +229,60 @@ def test_side_slip_moves_the_rear_brakes_to_the_front():
         return float(t_f), float(t_r)
 
     assert torques(0.0) == pytest.approx((nominal_f, nominal_r), rel=1e-12)
-    t_f, t_r = torques(1.5 * gains.beta_hard_rad)
+    assert gains.beta_hard_rad < gains.spin_soft_rad  # between them: the rear brakes off, the front ones all on
+    t_f, t_r = torques(0.5 * (gains.beta_hard_rad + gains.spin_soft_rad))
     assert t_r == 0.0 and t_f == pytest.approx(nominal_f + nominal_r, rel=1e-12)
     halfway = torques(0.5 * (gains.beta_soft_rad + gains.beta_hard_rad))
     assert halfway[1] == pytest.approx(0.5 * nominal_r, rel=1e-9)
     assert sum(halfway) == pytest.approx(nominal_f + nominal_r, rel=1e-12)  # the total brake torque is kept
+
+
+def test_a_spinning_car_comes_off_the_front_brakes_too():
+    """Past ``spin_soft_rad`` of side-slip the front brakes come off as well, fully at
+    ``spin_hard_rad`` (the planners' |v_y| <= 0.2 v_x), so that braking stops moving load off the
+    rear axle; drive torque is left alone (it does not unload the rear)."""
+    import jax.numpy as jnp
+
+    from nearlimits.core.model import STATE_SIZE
+    from nearlimits.core.tracking_longitudinal import wheel_torques
+
+    car, gains, vx = berline(), TrackingGains(), 40.0
+
+    def front_torque(beta, a_cmd):
+        s = np.zeros(STATE_SIZE)
+        s[3], s[4] = vx, vx * math.tan(beta)
+        s[10:14] = vx / car.wheel_radius_m
+        ff, fr = 0.6 * car.mass_kg * a_cmd, 0.4 * car.mass_kg * a_cmd
+        return float(wheel_torques(car, gains, jnp.asarray(s), 0.0, ff, fr, 0.0, a_cmd)[0])
+
+    all_on = front_torque(0.5 * (gains.beta_hard_rad + gains.spin_soft_rad), -4.0)
+    assert all_on < 0.0
+    halfway = 0.5 * (gains.spin_soft_rad + gains.spin_hard_rad)
+    assert front_torque(halfway, -4.0) == pytest.approx(0.5 * all_on, rel=1e-9)
+    assert front_torque(gains.spin_hard_rad + 0.05, -4.0) == 0.0
+    assert front_torque(gains.spin_hard_rad + 0.05, 2.0) == pytest.approx(front_torque(0.0, 2.0), rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def sochi():
+    from pathlib import Path
+
+    from nearlimits.core.track import parse_tum_csv
+
+    path = Path(__file__).parent / "data" / "tracks" / "Sochi.csv"
+    return parse_tum_csv(path.read_text(), "Sochi")
+
+
+def test_braking_at_62_mps_through_a_curve_does_not_spin_the_car(sochi):
+    """Sochi's curved back straight (TUM racetrack database, never tuned on): the race-line bound
+    brakes from 62 to 20 m/s over 400 m with 4-6 m/s^2 of lateral acceleration, above the
+    berline's yaw-critical speed at that deceleration (46 m/s at -5.7 m/s^2). With the front brakes
+    on at any side-slip the car's side-slip grew for 4 s to 0.57 rad and it left the track by
+    17 m at s = 4657 m; with them released past ``spin_soft_rad`` it stays on the track."""
+    from nearlimits.core.closed_loop import drive
+
+    m = drive(sochi, "2di", distance_m=900.0, start_s_m=3900.0, start_speed_mps=60.0, wait_for_planner=True,
+              planner_options={"viability": "raceline"}).metrics
+    assert m["completed"] and m["end_reason"] == "completed"
+    assert m["max_speed_mps"] > 60.0  # it did arrive at the braking zone at speed
+    assert m["track_violations"] == 0
