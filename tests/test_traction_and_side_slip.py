@@ -275,7 +275,7 @@ def sochi():
 
 def test_braking_at_62_mps_through_a_curve_does_not_spin_the_car(sochi):
     """Sochi's curved back straight (TUM racetrack database, never tuned on): the race-line bound
-    brakes from 62 to 20 m/s over 400 m with 4-6 m/s^2 of lateral acceleration, above the
+    brakes from 62 to 20 m/s over 300 m with 4-6 m/s^2 of lateral acceleration, above the
     berline's yaw-critical speed at that deceleration (46 m/s at -5.7 m/s^2). With the front brakes
     on at any side-slip the car's side-slip grew for 4 s to 0.57 rad and it left the track by
     17 m at s = 4657 m; with them released past ``spin_soft_rad`` it stays on the track."""
