@@ -22,8 +22,12 @@ from nearlimits.storage import load_track
 
 
 def _compiled() -> int:
-    count = getattr(tracking, "compiled_period_programs", None)
-    return count() if count else tracking.run_period._cache_size()  # code before the period took the car as input
+    try:  # the period program's own module since 2026-12-22; core.tracking before
+        from nearlimits.core import tracking_period as period
+    except ImportError:
+        period = tracking
+    count = getattr(period, "compiled_period_programs", None)
+    return count() if count else period.run_period._cache_size()  # code before the period took the car as input
 
 
 def main() -> None:

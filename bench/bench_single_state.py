@@ -54,11 +54,11 @@ elif what == "jacrev":
     t = time.perf_counter(); jax.jacrev(lambda c: model.step(car, s0, c, 0.8, 1e-3, 1))(u).block_until_ready()
     out["first_s"] = time.perf_counter() - t
 else:
-    from nearlimits.core import drive_loop, tracking
+    from nearlimits.core import drive_loop
     from nearlimits.core.closed_loop import drive
     from nearlimits.storage import load_track
     spent = [0.0]
-    inner = tracking.run_period
+    inner = drive_loop.run_period  # the loop's own name for it (core.tracking_period; core.tracking before)
     def timed(*a, **k):
         t = time.perf_counter(); r = jax.block_until_ready(inner(*a, **k))
         spent[0] += time.perf_counter() - t; return r

@@ -3,7 +3,7 @@
 One :func:`step` is one replanning period of ``DriveConfig.n_steps`` plant steps (the rules are in
 :mod:`nearlimits.core.closed_loop`): locate the car on the track, apply a late plan that has come
 due, replan unless a late solve still runs, build the dense reference and run the jitted period
-(:func:`nearlimits.core.tracking.run_period`), then append what the period logged and note laps
+(:func:`nearlimits.core.tracking_period.run_period`), then append what the period logged and note laps
 and the finish. A step never mutates the state it is given; the planner object is the one mutable
 thing it touches (its warm start). :func:`nearlimits.core.closed_loop.drive` is the Python glue
 (cancel, progress, wall clock) around ``init`` and ``step``.
@@ -22,7 +22,8 @@ import numpy as np
 from .model import IPSI, IVX, IVY, IX, IY, IYAW, STATE_SIZE, V_STOP_MPS
 from .plan_reference import REF_DT_S, initial_plant_state, plan_reference, wrap_angle
 from .planners.base import Obstacle, PlannerState
-from .tracking import LOG_FIELDS, TrackingGains, run_period
+from .tracking import TrackingGains
+from .tracking_period import LOG_FIELDS, run_period
 from .vehicle import VehicleParams
 
 DT_S = 1e-3

@@ -1,6 +1,6 @@
 """The longitudinal half of the tracking controller: the acceleration it asks for, the axle forces
 that deliver it within each axle's friction circle, and the wheel torques (split, slip limiter,
-rear-brake release on side-slip). Pure jnp, jitted inside :func:`nearlimits.core.tracking.run_period`;
+rear-brake release on side-slip). Pure jnp, jitted inside :func:`nearlimits.core.tracking_period.run_period`;
 :func:`nearlimits.core.tracking.control_law` calls these after the steering pieces.
 """
 

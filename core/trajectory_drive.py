@@ -29,7 +29,8 @@ from ._compiled_eval import pure_slip_forces, wheel_forces_of
 from ._errors import ParameterError, check_number
 from .approximation import ConvexApproximation
 from .model import IPSI, IVX, IVY, IX, IY, IYAW
-from .tracking import LOG_FIELDS, TrackingGains, braking_capability
+from .tracking import TrackingGains, braking_capability
+from .tracking_period import LOG_FIELDS
 from .trajectory_check import usage_matrix
 from .trajectory_follow import (
     DT_S,

@@ -3,7 +3,7 @@
 The whole trajectory is the reference; nothing is replanned. It is resampled uniformly in its own
 time every REF_DT_S (positions by cubic Hermite interpolation in arc length with the path's
 heading as the slope; heading, curvature, speed and acceleration linearly), and each period of
-PERIOD_STEPS x 1 ms the controller (``core.tracking.run_period``, one jitted ``lax.scan``: Python
+PERIOD_STEPS x 1 ms the controller (``core.tracking_period.run_period``, one jitted ``lax.scan``: Python
 runs once per period) sees a fixed-length window of it from WINDOW_BEHIND_S behind the car to
 WINDOW_AHEAD_S ahead. The window keeps one compiled shape whatever the trajectory's length, lets a
 closed trajectory wrap round (it is laid out twice) and keeps the projection local where a circuit
@@ -22,7 +22,8 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from .model import IPSI, IVX, IX, IY, IYAW, STATE_SIZE
-from .tracking import Reference, TrackingGains, road_capabilities, run_period, understeer_gradient
+from .tracking import Reference, TrackingGains, road_capabilities, understeer_gradient
+from .tracking_period import run_period
 from .trajectory_path import Trajectory
 from .vehicle import VehicleParams
 

@@ -21,12 +21,11 @@ from nearlimits.core.track import Track, parse_tum_csv
 from nearlimits.core.tracking import (
     TrackingGains,
     braking_capability,
-    compiled_period_programs,
     dynamic_understeer_table,
     reference_from_samples,
-    run_period,
     understeer_gradient,
 )
+from nearlimits.core.tracking_period import compiled_period_programs, run_period
 from nearlimits.core.vehicle import GRAVITY_MPS2, preset
 from nearlimits.storage import data_path
 
