@@ -94,6 +94,11 @@ def axle_forces(vehicle: VehicleParams, gains: TrackingGains, vx, kappa, a_cmd, 
     return ff, fr, fyf
 
 
+def _kept(x, soft, hard):
+    """The share of a torque a limiter keeps at ``x``: 1 up to ``soft``, 0 from ``hard``, linear between."""
+    return jnp.clip((hard - x) / (hard - soft), 0.0, 1.0)
+
+
 def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff, fr, fyf, a_cmd):
     """Per-wheel torques (front, rear, N m) for the axle forces, through the slip limiter.
 
@@ -129,15 +134,14 @@ def wheel_torques(vehicle: VehicleParams, gains: TrackingGains, state, delta, ff
         ]
     )
     slip = jnp.abs(rw * omega - vxw) / jnp.maximum(jnp.abs(vxw), 1.0)
-    span = gains.slip_hard - gains.slip_soft
-    scale_f = jnp.clip((gains.slip_hard - jnp.maximum(slip[0], slip[1])) / span, 0.0, 1.0)
-    scale_r = jnp.clip((gains.slip_hard - jnp.maximum(slip[2], slip[3])) / span, 0.0, 1.0)
+    scale_f = _kept(jnp.maximum(slip[0], slip[1]), gains.slip_soft, gains.slip_hard)
+    scale_r = _kept(jnp.maximum(slip[2], slip[3]), gains.slip_soft, gains.slip_hard)
     beta = jnp.abs(jnp.arctan2(vy, jnp.maximum(vx, 0.1)))
-    scale_beta = jnp.clip((gains.beta_hard_rad - beta) / (gains.beta_hard_rad - gains.beta_soft_rad), 0.0, 1.0)
-    rear_kept = jnp.where(t_r < 0.0, scale_beta, 1.0)  # the side-slip takes brake torque off the rear ...
+    # the side-slip takes brake torque off the rear ...
+    rear_kept = jnp.where(t_r < 0.0, _kept(beta, gains.beta_soft_rad, gains.beta_hard_rad), 1.0)
     t_f = (t_f + t_r * (1.0 - rear_kept)) * scale_f  # ... and the front wheels take it
     t_r = t_r * scale_r * rear_kept
     lo, hi = vehicle.control_lower, vehicle.control_upper
     t_f = jnp.clip(t_f, lo[0], hi[0])
-    spin_kept = jnp.clip((gains.spin_hard_rad - beta) / (gains.spin_hard_rad - gains.spin_soft_rad), 0.0, 1.0)
+    spin_kept = _kept(beta, gains.spin_soft_rad, gains.spin_hard_rad)  # then the front's, once the car spins
     return jnp.where(t_f < 0.0, t_f * spin_kept, t_f), jnp.clip(t_r, lo[1], hi[1])

@@ -204,29 +204,38 @@ def test_full_throttle_drive_is_sized_on_the_load_of_the_road(mu):
     assert float(fr) == 0.0  # no motor on the rear axle
 
 
+def _torques_at_side_slip(beta, a_cmd, vx=20.0):
+    """(front, rear) wheel torques, N m, for axle brake or drive forces 0.6 / 0.4 of m a_cmd (inside
+    the torque box) at side-slip ``beta`` (rad), wheels rolling without slip (the slip limiter
+    stays out), no steer."""
+    import jax.numpy as jnp
+
+    from nearlimits.core.model import STATE_SIZE
+    from nearlimits.core.tracking_longitudinal import wheel_torques
+
+    car = berline()
+    s = np.zeros(STATE_SIZE)
+    s[3], s[4] = vx, vx * math.tan(beta)
+    s[10:14] = vx / car.wheel_radius_m
+    ff, fr = 0.6 * car.mass_kg * a_cmd, 0.4 * car.mass_kg * a_cmd
+    t_f, t_r = wheel_torques(car, TrackingGains(), jnp.asarray(s), 0.0, ff, fr, 0.0, a_cmd)
+    return float(t_f), float(t_r)
+
+
 def test_side_slip_moves_the_rear_brakes_to_the_front():
     """Braking with the rear axle sliding: its brakes come off (beta_soft_rad to beta_hard_rad of
     side-slip) and the brake torque they release goes to the front wheels, so the car still
     decelerates as planned. Without the transfer a braking turn at 0.07-0.09 rad of side-slip
     decelerated at 5-6 m/s^2 against 6.5-7.3 planned and ran 6.9 m wide (Silverstone,
     docs/near-limit-laps.md)."""
-    import jax.numpy as jnp
-
-    from nearlimits.core.model import STATE_SIZE
-    from nearlimits.core.tracking_longitudinal import wheel_torques
-
-    car, gains, vx, a_cmd = berline(), TrackingGains(), 20.0, -4.0
-    ff, fr = 0.6 * car.mass_kg * a_cmd, 0.4 * car.mass_kg * a_cmd  # axle brake forces, N (inside the torque box)
+    car, gains, a_cmd = berline(), TrackingGains(), -4.0
+    ff, fr = 0.6 * car.mass_kg * a_cmd, 0.4 * car.mass_kg * a_cmd  # the helper's axle brake forces, N
     inertia = car.wheel_inertia_kgm2 * a_cmd / car.wheel_radius_m
     nominal_f = 0.5 * ff * car.wheel_radius_m + inertia
     nominal_r = 0.5 * fr * car.wheel_radius_m + inertia
 
     def torques(beta):
-        s = np.zeros(STATE_SIZE)
-        s[3], s[4] = vx, vx * math.tan(beta)
-        s[10:14] = vx / car.wheel_radius_m  # rolling without slip: the slip limiter stays out
-        t_f, t_r = wheel_torques(car, gains, jnp.asarray(s), 0.0, ff, fr, 0.0, a_cmd)
-        return float(t_f), float(t_r)
+        return _torques_at_side_slip(beta, a_cmd)
 
     assert torques(0.0) == pytest.approx((nominal_f, nominal_r), rel=1e-12)
     assert gains.beta_hard_rad < gains.spin_soft_rad  # between them: the rear brakes off, the front ones all on
@@ -241,19 +250,10 @@ def test_a_spinning_car_comes_off_the_front_brakes_too():
     """Past ``spin_soft_rad`` of side-slip the front brakes come off as well, fully at
     ``spin_hard_rad`` (the planners' |v_y| <= 0.2 v_x), so that braking stops moving load off the
     rear axle; drive torque is left alone (it does not unload the rear)."""
-    import jax.numpy as jnp
-
-    from nearlimits.core.model import STATE_SIZE
-    from nearlimits.core.tracking_longitudinal import wheel_torques
-
-    car, gains, vx = berline(), TrackingGains(), 40.0
+    gains = TrackingGains()
 
     def front_torque(beta, a_cmd):
-        s = np.zeros(STATE_SIZE)
-        s[3], s[4] = vx, vx * math.tan(beta)
-        s[10:14] = vx / car.wheel_radius_m
-        ff, fr = 0.6 * car.mass_kg * a_cmd, 0.4 * car.mass_kg * a_cmd
-        return float(wheel_torques(car, gains, jnp.asarray(s), 0.0, ff, fr, 0.0, a_cmd)[0])
+        return _torques_at_side_slip(beta, a_cmd, vx=40.0)[0]
 
     all_on = front_torque(0.5 * (gains.beta_hard_rad + gains.spin_soft_rad), -4.0)
     assert all_on < 0.0
