@@ -26,6 +26,17 @@ class TrackError(NearLimitsError):
     """A circuit file or array that cannot describe a drivable closed track."""
 
 
+MU_RANGE = (0.05, 1.5)
+"""Road friction coefficients nearlimits accepts everywhere (plant, sampler, approximation, race
+lines, planners, checks): ice (0.05) to a dry road with racing rubber (1.5). One range, so that no
+race line, bound or plan is computed for a road the plant itself refuses."""
+
+
+def check_mu(mu, field: str = "mu") -> float:
+    """``mu`` as a float when it is a finite number in :data:`MU_RANGE`, else a ParameterError naming it."""
+    return check_number(field, mu, *MU_RANGE)
+
+
 def check_number(field: str, value, lo: float, hi: float, unit: str = "") -> float:
     """``value`` as a float when it is a finite real number in [lo, hi]; otherwise a ParameterError
     naming the field, the allowed range and its unit. Booleans are refused (True is not 1 m/s)."""

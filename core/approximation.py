@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import ParameterError, check_number
+from ._errors import ParameterError, check_mu
 
 
 def _poly(coeffs, v):
@@ -73,8 +73,7 @@ class ConvexApproximation:
         lo, hi = self.v_range_mps
         if not (0.0 <= lo < hi <= 150.0):
             raise ParameterError("v_range_mps", f"must satisfy 0 <= low < high <= 150 m/s, got {self.v_range_mps}")
-        if not 0.05 <= self.mu <= 2.0:
-            raise ParameterError("mu", f"must be in [0.05, 2], got {self.mu}")
+        check_mu(self.mu)
         object.__setattr__(self, "A", tuple(tuple(float(x) for x in row) for row in A))
         object.__setattr__(self, "b", tuple(float(x) for x in b))
         object.__setattr__(self, "ax_min_coeffs", tuple(float(x) for x in self.ax_min_coeffs))
@@ -110,7 +109,7 @@ class ConvexApproximation:
         mu = 1 is the engine's, not the tires': at low mu the car can accelerate a little more than
         the scaled bound allows. docs/reproduction.md measures the coverage this rule gives.
         """
-        mu = check_number("mu", mu, 0.05, 2.0)
+        mu = check_mu(mu)
         k = mu / self.mu
         return dataclasses.replace(
             self,

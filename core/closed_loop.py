@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import ParameterError, check_number
+from ._errors import ParameterError, check_mu, check_number
 from .drive_loop import DT_S, DriveConfig, LoopState, init, plan_reference, recording, step
 from .drive_metrics import drive_metrics, footprint_corners
 from .planners import make_planner
@@ -128,7 +128,7 @@ def configure(
     goal_m = laps * L if distance_m is None else check_number("distance_m", distance_m, 1.0, 50 * L, "m")
     start_s_m = check_number("start_s_m", start_s_m, -1e7, 1e7, "m") % L
     v0 = check_number("start_speed_mps", start_speed_mps, 1.0, 80.0, "m/s")
-    mu = check_number("mu", mu, 0.05, 1.5)
+    mu = check_mu(mu)
     max_time_s = check_number("max_time_s", 60.0 + goal_m / 8.0 if max_time_s is None else max_time_s, 0.1, 1e5, "s")
     replay_hz = check_number("replay_hz", replay_hz, 1.0, 1000.0, "Hz")
     obstacles = _check_obstacles(obstacles)

@@ -51,14 +51,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._errors import ParameterError, check_number
+from ._errors import MU_RANGE, ParameterError, check_number
 from ._parallel import batched_map
 from ._traced_params import STRUCTURAL_TIRE_FIELDS, compile_key, parameter_vector, traced_vehicle
 from .model import MAX_SUBSTEPS, V_STOP_MPS, check_speeds, initial_state, step_fields, substeps_for_speed
 from .vehicle import GRAVITY_MPS2, VehicleParams
 
-MU_RANGE = (0.05, 1.5)
-"""Road friction coefficients accepted by the sampler."""
 N_SAMPLES_RANGE = (1, 10_000_000)
 """Sample counts accepted by the sampler."""
 HORIZON_RANGE_S = (0.01, 1.0)

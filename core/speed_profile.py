@@ -43,7 +43,7 @@ import math
 
 import numpy as np
 
-from ._errors import ParameterError, check_number
+from ._errors import ParameterError, check_mu, check_number
 from .approximation import ConvexApproximation
 from .tracking import braking_capability
 from .vehicle import VehicleParams
@@ -88,7 +88,7 @@ def grip_limits(approximation: ConvexApproximation, vehicle: VehicleParams, mu: 
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
     if not isinstance(approximation, ConvexApproximation):
         raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
-    mu = approximation.mu if mu is None else check_number("mu", mu, 0.05, 2.0)
+    mu = approximation.mu if mu is None else check_mu(mu)
     return GripLimits(approximation.at_friction(mu), braking_capability(vehicle, mu), v_max_mps, drive_lateral_mps2)
 
 

@@ -45,7 +45,7 @@ import dataclasses
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from ._errors import NearLimitsError, ParameterError, check_number
+from ._errors import NearLimitsError, ParameterError, check_mu
 from .approximation import ConvexApproximation
 from .tracking import braking_capability
 from .trajectory_path import (
@@ -207,7 +207,7 @@ def fast_check(
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
     if not isinstance(approximation, ConvexApproximation):
         raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
-    mu = check_number("mu", mu, 0.05, 1.5)
+    mu = check_mu(mu)
     approx = approximation.at_friction(mu)
     brake = float(braking_capability(vehicle, mu))
     accel = traj.asked_accelerations()

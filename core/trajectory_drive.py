@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from ._compiled_eval import pure_slip_forces, wheel_forces_of
-from ._errors import ParameterError, check_number
+from ._errors import ParameterError, check_mu, check_number
 from .approximation import ConvexApproximation
 from .model import IPSI, IVX, IVY, IX, IY, IYAW
 from .tracking import TrackingGains, braking_capability
@@ -229,7 +229,7 @@ def drive_trajectory(
         raise ParameterError("trajectory", f"must be a Trajectory, got {type(traj).__name__}")
     if not isinstance(vehicle, VehicleParams):
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
-    mu = check_number("mu", mu, 0.05, 1.5)
+    mu = check_mu(mu)
     lateral_limit_m = check_number("lateral_limit_m", lateral_limit_m, 0.01, 10.0, "m")
     speed_tolerance = check_number("speed_tolerance", speed_tolerance, 0.0, 1.0)
     max_time_s = check_number(

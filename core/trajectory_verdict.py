@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ._errors import ParameterError, check_number
+from ._errors import ParameterError, check_mu, check_number
 from .approximation import ConvexApproximation
 from .speed_profile import GripLimits, qss_speed_profile
 from .tracking import braking_capability
@@ -261,7 +261,7 @@ def qss_trajectory(
     approximation at friction mu (every bound and the car's braking scaled by share), computed on the
     line's own smoothed arc length and curvature, so the check reads the same geometry the profile used."""
     share = check_number("share", share, 0.1, 1.0)
-    mu = check_number("mu", mu, 0.05, 1.5)
+    mu = check_mu(mu)
     opts = {} if smoothing_m is None else {"smoothing_m": smoothing_m}
     x, y = np.asarray(x_m, float), np.asarray(y_m, float)
     line = Trajectory.from_path(x, y, v_mps=np.full(x.shape, 10.0), closed=True, **opts)

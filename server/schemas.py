@@ -151,7 +151,7 @@ class Approximation(BaseModel):
         ..., min_length=1, max_length=6, description="a_X^max(v) coefficients, lowest order first."
     )
     v_range_mps: list[float] = Field([5.0, 40.0], min_length=2, max_length=2, description="Fitted speed range, m/s.")
-    mu: float = Field(1.0, ge=0.05, le=2.0)
+    mu: float = Field(1.0, ge=0.05, le=1.5)
     source: str = Field("custom", max_length=200)
 
 

@@ -21,8 +21,34 @@ def test_scaling_is_linear_and_round_trips():
     assert half.ax_min(20.0) == pytest.approx(0.5 * ap.ax_min(20.0))
     assert half.A == ap.A  # the polytope's directions do not depend on friction
     assert half.at_friction(1.0).to_dict()["alpha"] == pytest.approx(ap.alpha_mps2)
-    with pytest.raises(ParameterError, match=r"mu: must be in \[0.05, 2\]"):
+    with pytest.raises(ParameterError, match=r"mu: must be in \[0.05, 1.5\]"):
         ap.at_friction(0.0)
+
+
+@pytest.mark.parametrize("mu", [0.04, 1.6])
+def test_every_mu_entry_refuses_the_roads_the_plant_refuses(mu):
+    """One friction range: a race line, a planner bound or an approximation at a road the 9-DoF
+    plant refuses would be the mu = 1 set scaled beyond every sampled road, so each entry point
+    refuses it with the same message as the sampler and the closed loop."""
+    from nearlimits.core._errors import MU_RANGE
+    from nearlimits.core.envelope import MU_RANGE as sampler_range
+    from nearlimits.core.planners import DoubleIntegratorPlanner, KinematicBicyclePlanner
+    from nearlimits.core.speed_profile import grip_limits
+    from nearlimits.storage import load_track
+
+    assert sampler_range == MU_RANGE == (0.05, 1.5)
+    ap, car, track = paper_approximation(), berline(), load_track(None)
+    message = rf"mu: must be in \[0.05, 1.5\], got {mu:g}"
+    entries = [
+        lambda: ap.at_friction(mu),
+        lambda: grip_limits(ap, car, mu),
+        lambda: DoubleIntegratorPlanner(track, ap, vehicle=car, mu=mu),
+        lambda: KinematicBicyclePlanner(track, car, mu=mu),
+        lambda: sample_envelope(car, 20.0, 0.0, mu, n_samples=8),
+    ]
+    for entry in entries:
+        with pytest.raises(ParameterError, match=message):
+            entry()
 
 
 @pytest.mark.parametrize("mu", [0.5, 0.3])

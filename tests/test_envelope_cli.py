@@ -35,6 +35,7 @@ def test_envelope_writes_accel_and_controls(tmp_path, monkeypatch):
         (["--vx", "20", "--samples", "0"], "samples"),
         (["--vx", "10", "--vy", "12"], "vy"),
         (["--vx", "20", "--horizon", "5"], "horizon"),
+        (["--vx", "-3", "--samples", "20000"], "vx"),  # a count that shows the progress bar
     ],
 )
 def test_envelope_bad_arguments_exit_2_with_one_line(tmp_path, monkeypatch, capsys, args, field):
@@ -51,7 +52,7 @@ def test_envelope_bad_arguments_exit_2_with_one_line(tmp_path, monkeypatch, caps
         == 2
     )
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and field in err[0]
+    assert len(err) == 1 and err[0].startswith(f"nearlimits: error: {field}")  # no progress bar before it
     assert not (tmp_path / "x.npz").exists()
 
 

@@ -70,7 +70,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from .._errors import ParameterError, check_number
+from .._errors import ParameterError, check_mu, check_number
 from ..approximation import ConvexApproximation, paper_approximation
 from ..speed_profile import GripLimits
 from ..tracking import braking_capability
@@ -111,7 +111,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
             approximation = paper_approximation()
         if not isinstance(approximation, ConvexApproximation):
             raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
-        self.mu = approximation.mu if mu is None else check_number("mu", mu, 0.05, 2.0)
+        self.mu = approximation.mu if mu is None else check_mu(mu)
         """Road friction the planner's limits are for."""
         self._given_approximation = approximation
         self.approximation = approximation.at_friction(self.mu)

@@ -47,7 +47,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from .._errors import ParameterError, check_number
+from .._errors import ParameterError, check_mu, check_number
 from ..tracking import braking_capability
 from ..vehicle import GRAVITY_MPS2, VehicleParams
 from .base import Plan, PlannerState
@@ -86,7 +86,7 @@ class KinematicBicyclePlanner(FrenetMPC):
         if not isinstance(vehicle, VehicleParams):
             raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
         self.vehicle = vehicle
-        self.mu = check_number("mu", mu, 0.05, 2.0)
+        self.mu = check_mu(mu)
         if lateral_limit_g is None:
             self.ay_max_mps2 = None
         else:

@@ -148,11 +148,12 @@ def register(app: typer.Typer) -> None:
         """Sample the feasible accelerations from one initial state (the paper's Algorithm 1)."""
         import numpy as np
 
-        from nearlimits.core.envelope import sample_envelope
+        from nearlimits.core.envelope import check_condition, sample_envelope
         from nearlimits.storage import load_vehicle, write_npz
 
         car = load_vehicle(vehicle, tire)
         _check_samples(samples)
+        check_condition(vx, vy, mu, samples, horizon)  # before the progress bar: a bad speed is one clean line
         with progress_bar("sampling", samples >= 20_000) as progress:
             s = sample_envelope(
                 car, vx, vy, mu, samples, seed, horizon, dtype="float64" if double else "float32", progress=progress

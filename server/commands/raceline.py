@@ -52,7 +52,7 @@ def register(app: typer.Typer) -> None:
         method: str = typer.Option(
             "mincurv", help="mincurv (minimum-curvature QP) or mintime (minimum-time OCP on the 2DI)."),
         mu: float | None = typer.Option(
-            None, help="Road friction coefficient, 0.05 to 2 (default: the approximation's, 1)."),
+            None, help="Road friction coefficient, 0.05 to 1.5 (default: the approximation's, 1)."),
         margin: float = typer.Option(0.15, help="Kept between the tires and each track edge, m (0 to 5)."),
         step: float = typer.Option(4.0, help="Grid step of the minimum-time OCP, m (1 to 20)."),
         out: Path = typer.Option(..., help="Output TUM traj_race_cl.csv (s_m; x_m; y_m; psi_rad; kappa_radpm; "
