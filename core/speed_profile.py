@@ -13,15 +13,22 @@ car limit):
 
     (a_x / alpha)^2 + (a_y / beta)^2 <= 1                 the ellipse
     a_X^min(v) <= a_x <= a_X^max(v)                        the speed-dependent bounds (drive)
+    a_x <= a_0 - k v^2                                     the car's straight-line drive at speed
+                                                           (with ``drive_curve``)
     A [a_x, a_y, a_psi] <= b                               the polytope, a_psi = v^2 dkappa/ds
     a_x >= -B sqrt(1 - (a_y / beta)^2)                     straight-line braking B of the car,
                                                            combined with cornering on an ellipse
     a_x |a_x| <= a_X^max(v)^2 (1 - (a_y / a_d)^2)          the drive left while cornering (only
                                                            with ``drive_lateral_mps2`` = a_d)
 B is ``core.tracking.braking_capability`` (7.3 m/s^2 for the berline: the brakes' torque, not the
-envelope's a_X^min, which the car reaches only while steering). The polynomials are evaluated at
-the local speed as they are (no clamp to their fitted range: the same smooth functions as in the
-minimum-time OCP, so a QSS profile is a feasible point of it).
+envelope's a_X^min, which the car reaches only while steering); a_0 - k v^2 is
+``core.tracking_calibration.straight_line_drive``, the drive torque less rolling resistance and air
+drag: the approximation's a_X^max(v) is fitted over its speed range (the paper's 5-40 m/s) and
+does not know where the car's drag takes over (the paper's 3.7 m/s^2 at 70 m/s, the berline's
+2.9). Wherever a_X^max(v) appears below (the traction ellipse too) it is the lower of the two
+(:func:`smooth_min`).
+The polynomials are evaluated at the local speed as they are (no clamp to their fitted range: the
+same smooth functions as in the minimum-time OCP, so a QSS profile is a feasible point of it).
 
 Discretisation: samples i at arc lengths s_i of the line (closed, the last joins the first), the
 acceleration a_x constant on each segment i -> i+1 and constrained at the segment's START speed
@@ -46,8 +53,11 @@ import numpy as np
 from ._errors import ParameterError, check_mu, check_number
 from .approximation import ConvexApproximation
 from .tracking import braking_capability
+from .tracking_calibration import straight_line_drive
 from .vehicle import VehicleParams
 
+DRIVE_BLEND_MPS2 = 0.02
+"""Width of :func:`smooth_min` where a_X^max(v) and the car's drive a_0 - k v^2 meet, m/s^2."""
 V_MIN_MPS = 1.0
 """Lowest speed the profile may take, m/s (a QSS profile needs v > 0 everywhere)."""
 CLOSURE_TOL_MPS = 1e-9
@@ -68,6 +78,9 @@ class GripLimits:
     """Lateral acceleration at which the car has no drive left, m/s^2 (the traction ellipse
     a_x|a_x| <= a_X^max(v)^2 (1 - (a_y / this)^2), ``core.tracking.cornering_drive_limit``);
     inf: the approximation alone, as in the paper."""
+    drive_curve: tuple[float, float] | None = None
+    """The car's straight-line drive at speed v, a_0 - k v^2 m/s^2, as (a_0 in m/s^2, k in 1/m)
+    (``core.tracking_calibration.straight_line_drive``); None: the approximation's a_X^max(v) alone."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.approximation, ConvexApproximation):
@@ -77,19 +90,48 @@ class GripLimits:
         check_number("v_max_mps", self.v_max_mps, 2.0, 150.0, "m/s")
         if not math.isinf(self.drive_lateral_mps2):
             check_number("drive_lateral_mps2", self.drive_lateral_mps2, 0.1, 50.0, "m/s^2")
+        if self.drive_curve is not None:
+            if len(self.drive_curve) != 2:
+                raise ParameterError("drive_curve", f"must be (a_0 m/s^2, k 1/m), got {self.drive_curve!r}")
+            a0, k = (float(x) for x in self.drive_curve)
+            check_number("drive_curve a_0", a0, 0.05, 50.0, "m/s^2")
+            check_number("drive_curve k", k, 0.0, 0.1, "1/m")
+            object.__setattr__(self, "drive_curve", (a0, k))
+
+    def ax_max(self, v_mps):
+        """a_X^max at speed v (m/s), m/s^2: the approximation's, capped by the car's straight-line
+        drive where ``drive_curve`` is given (:func:`smooth_min`; floats and numpy arrays)."""
+        top = self.approximation.ax_max(v_mps)
+        if self.drive_curve is None:
+            return top
+        a0, k = self.drive_curve
+        return smooth_min(top, a0 - k * np.square(v_mps))
+
+
+def smooth_min(a, b, width=DRIVE_BLEND_MPS2, sqrt=np.sqrt):
+    """(a + b)/2 - sqrt(((a - b)/2)^2 + width^2): within ``width`` below min(a, b), smooth. The drive
+    bound is the lower of the approximation's a_X^max(v) and the car's a_0 - k v^2, and the two
+    curves meet at a shallow angle (about 43 m/s for the berline, 0.95 x the paper's polynomial):
+    as two rows of an NLP they are both active and nearly dependent there, which cost the
+    interior-point solvers iterations; as this one smooth row they are not. ``sqrt``: np.sqrt,
+    math.sqrt or ca.sqrt, so the QSS profile, the minimum-time OCP and the planners' NLP evaluate
+    the same function."""
+    half = 0.5 * (a - b)
+    return 0.5 * (a + b) - sqrt(half * half + width * width)
 
 
 def grip_limits(approximation: ConvexApproximation, vehicle: VehicleParams, mu: float | None = None,
                 v_max_mps: float = 90.0, drive_lateral_mps2: float = math.inf) -> GripLimits:
     """The limits of ``vehicle`` on a road of friction ``mu`` (default: the approximation's own):
-    the approximation scaled by ``at_friction(mu)`` and the straight-line braking at that mu
+    the approximation scaled by ``at_friction(mu)``, the straight-line braking and drive at that mu
     (``drive_lateral_mps2``: see :class:`GripLimits`)."""
     if not isinstance(vehicle, VehicleParams):
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
     if not isinstance(approximation, ConvexApproximation):
         raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
     mu = approximation.mu if mu is None else check_mu(mu)
-    return GripLimits(approximation.at_friction(mu), braking_capability(vehicle, mu), v_max_mps, drive_lateral_mps2)
+    return GripLimits(approximation.at_friction(mu), braking_capability(vehicle, mu), v_max_mps, drive_lateral_mps2,
+                      straight_line_drive(vehicle, mu))
 
 
 def traction_bound(ax_max_mps2, ay_mps2, drive_lateral_mps2: float):
@@ -111,9 +153,10 @@ def ax_interval(limits: GripLimits, v_mps, kappa_1pm, dkappa_1pm2):
     r2 = 1.0 - (ay / a.beta_mps2) ** 2
     root = np.sqrt(np.maximum(r2, 0.0))
     lo = np.maximum(np.maximum(-a.alpha_mps2 * root, -limits.braking_mps2 * root), a.ax_min(v))
-    hi = np.minimum(a.alpha_mps2 * root, a.ax_max(v))
+    top = limits.ax_max(v)
+    hi = np.minimum(a.alpha_mps2 * root, top)
     if not math.isinf(limits.drive_lateral_mps2):
-        hi = np.minimum(hi, traction_bound(a.ax_max(v), ay, limits.drive_lateral_mps2))
+        hi = np.minimum(hi, traction_bound(top, ay, limits.drive_lateral_mps2))
     for (c0, c1, c2), bi in zip(a.A, a.b, strict=True):
         coef = np.full_like(kap, c0)  # row . (a_x, a_y, v^2 dkappa) <= b (a_x kappa left out: module doc)
         rhs = bi - c1 * ay - c2 * v * v * dkap
@@ -177,6 +220,7 @@ def _scalar_bounds(limits: GripLimits):
     cmin, cmax = tuple(reversed(a.ax_min_coeffs)), tuple(reversed(a.ax_max_coeffs))
     drive_lat = limits.drive_lateral_mps2
     cornering_drive = not math.isinf(drive_lat)
+    drive_a0, drive_k = limits.drive_curve if limits.drive_curve is not None else (math.inf, 0.0)
     inv_beta = 1.0 / beta
     empty = (math.inf, -math.inf)
 
@@ -194,6 +238,8 @@ def _scalar_bounds(limits: GripLimits):
         ax_max = 0.0
         for c in cmax:
             ax_max = ax_max * v + c
+        if limits.drive_curve is not None:
+            ax_max = smooth_min(ax_max, drive_a0 - drive_k * v2, sqrt=math.sqrt)
         lo = max(-alpha * root, -brake * root, ax_min)
         hi = min(alpha * root, ax_max)
         if cornering_drive:

@@ -68,6 +68,25 @@ def drive_capability(vehicle: VehicleParams, mu: float = 1.0) -> float:
     return a
 
 
+@functools.lru_cache(maxsize=16)
+def straight_line_drive(vehicle: VehicleParams, mu: float = 1.0) -> tuple[float, float]:
+    """The car's full-drive acceleration on a straight at speed v, a_0 - k v^2 (m/s^2): returns
+    (a_0 in m/s^2, k in 1/m).
+
+    :func:`drive_capability` (the drive torques or the driven tires' grip) less the rolling
+    resistance, less the air drag 0.5 rho C_d A v^2, all over the mass plus the four wheels' inertia
+    (I_w / r_w^2 each, spun up with the car). This is the engine's side of a_X^max(v): a convex
+    approximation's polynomial is fitted over its speed range (the paper's over 5-40 m/s) and,
+    extrapolated to a fast circuit's 60-85 m/s, asks 1-1.3 m/s^2 more than the berline's drive
+    gives against its drag.
+    """
+    m, g = vehicle.mass_kg, GRAVITY_MPS2
+    m_eff = m + 4.0 * vehicle.wheel_inertia_kgm2 / vehicle.wheel_radius_m**2
+    a0 = (m * drive_capability(vehicle, mu) - vehicle.tire.qsy1 * m * g) / m_eff
+    k = 0.5 * vehicle.air_density_kgpm3 * vehicle.drag_area_m2 / m_eff
+    return float(a0), float(k)
+
+
 def road_capabilities(vehicle: VehicleParams, mu: float, friction_estimate: float = 1.0) -> tuple[float, float]:
     """(braking, drive) straight-line capabilities the tracking controller uses on a road of
     friction ``mu``, m/s^2, to the mm/s^2: :func:`braking_capability` at mu and
@@ -159,5 +178,6 @@ __all__ = [
     "dynamic_understeer_table",
     "road_capabilities",
     "side_slip_gradient",
+    "straight_line_drive",
     "understeer_gradient",
 ]

@@ -131,6 +131,23 @@ def test_full_front_torque_acceleration():
     assert measured < expected  # rolling resistance and wheel inertia only take away
 
 
+@pytest.mark.parametrize("vx", [10.0, 40.0, 70.0])
+def test_straight_line_drive_is_the_full_drive_at_every_speed(vx):
+    """``straight_line_drive`` (a_0 - k v^2, the planners' and speed profiles' cap on a_x) is what
+    the 9-DoF car does at full drive torque on a straight, to 1.5 %, at low and at top speeds; at
+    70 m/s it is well below the paper's a_X^max polynomial, fitted on 5-40 m/s."""
+    from nearlimits.core import paper_approximation
+    from nearlimits.core.tracking_calibration import straight_line_drive
+
+    traj = run(vx, (CAR.torque_front_max_nm, CAR.torque_rear_max_nm, 0.0), seconds=1.0)
+    measured = mean_accel(traj, 0.3, 1.0)
+    a0, k = straight_line_drive(CAR)
+    v_mid = traj[650, IVX]
+    assert measured == pytest.approx(a0 - k * v_mid**2, rel=0.015)
+    if vx == 70.0:
+        assert paper_approximation().ax_max(v_mid) - measured > 0.6
+
+
 def test_small_steer_yaw_rate_is_near_kinematic_and_understeers():
     delta = math.radians(2.0)
     traj = run(10.0, (60.0, 0.0, delta), seconds=3.0)

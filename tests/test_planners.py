@@ -93,6 +93,25 @@ def test_2di_lateral_velocity_stays_within_the_controllability_bound():
     assert np.all(np.abs(plan.vy_mps[2:]) <= 0.2 * plan.vx_mps[2:] + 1e-3)
 
 
+def test_2di_accelerates_at_the_cars_drive_at_speed_not_the_extrapolated_polynomial():
+    """At 60 m/s on a near-straight (R = 1.5 km) the plan asks full drive, and full drive is the
+    car's (``straight_line_drive``: torque less drag, 3.3 m/s^2 there), not the paper's a_X^max
+    polynomial fitted on 5-40 m/s (0.95 x 3.76 m/s^2). Without ``drive_curve`` it asks the latter."""
+    R, v0 = 1500.0, 60.0
+    track = circle_track(R, width=6.0)
+    start = PlannerState(10.0, 0.0, 0.0, v0, 0.0, v0 / R)
+    planner = DoubleIntegratorPlanner(track, vehicle=CAR, **UNTIMED)
+    paper = DoubleIntegratorPlanner(track, vehicle=CAR, drive_curve=False, **UNTIMED)
+    plan, paper_plan = planner.plan(start), paper.plan(start)
+    assert plan.success and paper_plan.success
+    a0, k = planner.drive_curve
+    assert np.all(plan.ax_mps2 <= a0 - k * plan.vx_mps[:-1] ** 2 + 1e-4)
+    # the row binds from the third node on (the first two ease in from the previous control, 0)
+    np.testing.assert_allclose(plan.ax_mps2[2:], a0 - k * plan.vx_mps[2:-1] ** 2, atol=0.05)
+    assert paper.drive_curve is None
+    assert np.all(paper_plan.ax_mps2[2:] > a0 - k * paper_plan.vx_mps[2:-1] ** 2 + 0.2)
+
+
 def test_kinematic_respects_steering_and_rate_bounds():
     # a 30 m circle needs atan(L / R) = 5.6 deg of steering; allow only 5 deg: the bound must bind
     track = circle_track(30.0, width=6.0)

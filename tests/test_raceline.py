@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -12,9 +13,16 @@ from nearlimits.core import NearLimitsError, ParameterError
 from nearlimits.core.approximation import ConvexApproximation, paper_approximation
 from nearlimits.core.raceline import centreline, line_half_width, min_curvature_line
 from nearlimits.core.raceline_mintime import min_time_line
-from nearlimits.core.speed_profile import GripLimits, ax_interval, grip_limits, qss_speed_profile
+from nearlimits.core.speed_profile import (
+    DRIVE_BLEND_MPS2,
+    GripLimits,
+    ax_interval,
+    grip_limits,
+    qss_speed_profile,
+)
 from nearlimits.core.track import Track, parse_tum_csv
 from nearlimits.core.tracking import braking_capability
+from nearlimits.core.tracking_calibration import straight_line_drive
 from nearlimits.core.vehicle import berline
 from nearlimits.storage.files import data_path
 
@@ -110,6 +118,28 @@ def test_braking_into_a_hairpin_takes_v2_over_2b(limits):
     assert np.allclose(dv2, 2.0 * B * 1.0, rtol=1e-9)
     # so the braking distance is v^2 / 2B (from the top speed to the ramp's entry speed), within a step
     assert s[ramp] - s[top] == pytest.approx((v[top] ** 2 - v[ramp] ** 2) / (2.0 * B), abs=1.0)
+
+
+def test_a_long_straight_accelerates_at_the_cars_drive_not_the_extrapolated_polynomial(car):
+    """On a 1 km straight the profile accelerates at min(a_X^max(v), a_0 - k v^2) (the car's full
+    drive against its drag, ``straight_line_drive``); without ``drive_curve`` it follows the
+    paper's polynomial, fitted over 5-40 m/s, and ends the straight faster than the car can."""
+    approx = paper_approximation()
+    with_car = grip_limits(approx, car)
+    assert with_car.drive_curve == straight_line_drive(car)
+    paper_only = dataclasses.replace(with_car, drive_curve=None)
+    s, kappa, length = stadium(straight_m=1000.0)
+    fast, slow = (qss_speed_profile(s, kappa, length, lim) for lim in (paper_only, with_car))
+    # from the corner's exit to the last sample before braking begins
+    straight = slice(int(np.argmin(slow.v_mps[:1000])), int(np.argmax(slow.v_mps[:1000])) - 1)
+    a0, k = with_car.drive_curve
+    v = slow.v_mps[straight]
+    car_drive = np.minimum(approx.ax_max(v), a0 - k * v**2)
+    assert np.all(slow.ax_mps2[straight] <= car_drive)
+    np.testing.assert_allclose(slow.ax_mps2[straight], car_drive, atol=DRIVE_BLEND_MPS2)  # the blend's width
+    top_paper, top_car = fast.v_mps[:1000].max(), slow.v_mps[:1000].max()
+    assert top_car < top_paper - 1.5  # m/s (2.3 here): the drag the polynomial does not know
+    assert slow.lap_time_s > fast.lap_time_s
 
 
 def test_profile_is_feasible_everywhere_and_closes_exactly(limits):

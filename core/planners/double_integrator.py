@@ -39,6 +39,13 @@ Consistency with the car (documented choices):
   for the berline, front brakes torque-limited at 2 x 1500 N m with a 5 % margin) bounds a_x
   from below. The envelope's a_X^min = -9.3 m/s^2 is reached only with steering (REFERENCE);
   a plan braking at 9.3 in a straight line asks 25 % more than the car has.
+- ``drive_curve`` (default True) bounds a_x from above by the car's straight-line drive at speed,
+  a_0 - k v^2 (``core.tracking_calibration.straight_line_drive`` at mu: the drive torque less rolling
+  resistance and air drag), in the NLP, the viability profiles and the race line's speed profile
+  alike, as ``straight_braking_mps2`` bounds it from below. The approximation's a_X^max(v) is a
+  polynomial fitted over its speed range (the paper's, 4.3 - 0.009 v, over 5-40 m/s): at 60-85 m/s
+  it asks 3.5-3.6 m/s^2 of a berline that gives 2.2-2.9 there, so plans and the race line's speed
+  profile were faster on every straight than the car. False: the approximation alone (the paper).
 - ``drive_lateral_mps2`` (default inf: none; ``core.tracking.cornering_drive_limit(mu)`` is the
   plant's, 8.34 m/s^2 at mu = 1) bounds the drive while cornering: a_x |a_x| <= a_X^max(v)^2
   (1 - (a_y / a_d)^2), in the NLP and in the race line's speed profile alike. The plant's
@@ -72,8 +79,9 @@ import numpy as np
 
 from .._errors import ParameterError, check_mu, check_number
 from ..approximation import ConvexApproximation, paper_approximation
-from ..speed_profile import GripLimits
+from ..speed_profile import GripLimits, smooth_min
 from ..tracking import braking_capability
+from ..tracking_calibration import straight_line_drive
 from ..vehicle import berline
 from .base import Plan, PlannerState
 from .frenet_mpc import FrenetMPC
@@ -103,6 +111,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
         approximation_margin: float = 0.95,
         straight_braking_mps2: float | None = None,
         drive_lateral_mps2: float = math.inf,
+        drive_curve: bool = True,
         mu: float | None = None,
         viability="centreline",
         **options,
@@ -123,6 +132,10 @@ class DoubleIntegratorPlanner(FrenetMPC):
         self.drive_lateral_mps2 = (math.inf if math.isinf(drive_lateral_mps2) else
                                    check_number("drive_lateral_mps2", drive_lateral_mps2, 0.1, 50.0, "m/s^2"))
         """Lateral acceleration with no drive left, m/s^2 (inf: none; module doc)."""
+        if not isinstance(drive_curve, bool):
+            raise ParameterError("drive_curve", f"must be true or false, got {drive_curve!r}")
+        self.drive_curve = straight_line_drive(self.vehicle, self.mu) if drive_curve else None
+        """The car's straight-line drive a_0 - k v^2 as (a_0 m/s^2, k 1/m), or None (module doc)."""
         self.vy_ratio_max = check_number("vy_ratio_max", vy_ratio_max, 0.0, 1.0)
         self.vx_min_mps = check_number("vx_min_mps", vx_min_mps, 0.1, 20.0, "m/s")
         if len(rate_weights) != 3:
@@ -138,9 +151,18 @@ class DoubleIntegratorPlanner(FrenetMPC):
         a, m = self.approximation, self.approximation_margin
         lateral = m * a.beta_mps2
         braking = min(m * a.alpha_mps2, -m * a.ax_min(0.5 * sum(a.v_range_mps)), self.straight_braking_mps2)
-        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=braking,
-                         accel_mps2=lambda v: m * float(a.ax_max(max(v, a.v_range_mps[0]))), viability=viability,
-                         drive_lateral_mps2=self.drive_lateral_mps2)
+        super().__init__(track, opts, lateral_mps2=lateral, braking_mps2=braking, accel_mps2=self._viability_drive,
+                         viability=viability, drive_lateral_mps2=self.drive_lateral_mps2)
+
+    def _viability_drive(self, v: float) -> float:
+        """The drive the viability profiles assume at speed v (m/s), m/s^2: the margin times
+        a_X^max (held at its fitted range's low end below it), capped as in the NLP."""
+        a, m = self.approximation, self.approximation_margin
+        top = m * float(a.ax_max(max(v, a.v_range_mps[0])))
+        if self.drive_curve is None:
+            return top
+        a0, k = self.drive_curve
+        return float(smooth_min(top, a0 - k * v * v, sqrt=math.sqrt))
 
     @property
     def grip_limits(self) -> GripLimits:
@@ -148,7 +170,7 @@ class DoubleIntegratorPlanner(FrenetMPC):
         margin, the straight-line braking, the top speed."""
         a = self.approximation
         return GripLimits(a.at_friction(a.mu * self.approximation_margin), self.straight_braking_mps2,
-                          self.options.v_max_mps, self.drive_lateral_mps2)
+                          self.options.v_max_mps, self.drive_lateral_mps2, self.drive_curve)
 
     def _raceline(self):
         return raceline_profile(self.track, self.vehicle, self.grip_limits)
@@ -179,13 +201,15 @@ class DoubleIntegratorPlanner(FrenetMPC):
         # (the envelope's a_X^min needs steering; see the module docstring)
         return ([-self.straight_braking_mps2, -big, -50.0], [big, big, 50.0])
 
-    n_limits = 2
+    n_limits = 4
 
     def limit_values(self) -> np.ndarray:
         """The NLP's limit parameters: the friction scale mu / mu_0 of the given approximation
-        (``at_friction``'s factor) and the drive-while-cornering limit, m/s^2 (unused when inf)."""
+        (``at_friction``'s factor), the drive-while-cornering limit, m/s^2 (unused when inf), and the
+        straight-line drive's a_0 (m/s^2; 1e3 when off, a row that never binds) and k (1/m)."""
         drive = 0.0 if math.isinf(self.drive_lateral_mps2) else self.drive_lateral_mps2
-        return np.array([self.mu / self._given_approximation.mu, drive])
+        a0, k = self.drive_curve if self.drive_curve is not None else (1e3, 0.0)  # smooth_min then 4e-7 below
+        return np.array([self.mu / self._given_approximation.mu, drive, a0, k])
 
     def stage_constraints(self, x, u, limits):
         # the given approximation's bounds on the accelerations divided by the friction scale: the
@@ -196,7 +220,10 @@ class DoubleIntegratorPlanner(FrenetMPC):
         cons = [
             ((ax / (m * a.alpha_mps2)) ** 2 + (ay / (m * a.beta_mps2)) ** 2, -ca.inf, 1.0),
             (ax - m * a.ax_min(vx), 0.0, ca.inf),
-            (ax - m * a.ax_max(vx), -ca.inf, 0.0),
+            # a_X^max(v) and the car's drive at speed as one smooth row (speed_profile.smooth_min),
+            # in physical units: u[0] <= min(mu-scaled margin a_X^max(v), a_0 - k v^2)
+            (u[0] - smooth_min(limits[0] * m * a.ax_max(vx), limits[2] - limits[3] * vx * vx, sqrt=ca.sqrt),
+             -ca.inf, 0.0),
         ]
         for row, bi in zip(a.A, a.b, strict=True):
             cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, m * bi))
