@@ -61,9 +61,10 @@ def test_the_speed_profile_accelerates_out_of_a_corner_only_on_the_traction_elli
     s, kappa, length = stadium()
     with_drive = qss_speed_profile(s, kappa, length, plain)
     limited = qss_speed_profile(s, kappa, length, traction)
-    # every tangential acceleration of the limited profile obeys the traction ellipse ...
+    # every tangential acceleration of the limited profile obeys the traction ellipse, whose drive
+    # semi-axis is a_X^max(v) capped by the car's drive at speed (GripLimits.ax_max) ...
     ay = limited.v_mps**2 * kappa
-    assert np.all(limited.ax_mps2 <= traction_bound(approx.ax_max(limited.v_mps), ay, a_d) + 1e-9)
+    assert np.all(limited.ax_mps2 <= traction_bound(traction.ax_max(limited.v_mps), ay, a_d) + 1e-9)
     # ... which binds at the corner exits, so the lap is slower, and never faster anywhere
     assert limited.lap_time_s > with_drive.lap_time_s + 0.05
     assert np.all(limited.v_mps <= with_drive.v_mps + 1e-9)
@@ -151,10 +152,10 @@ def test_planned_drive_obeys_the_traction_ellipse(ring_planner):
     assert p.drive_lateral_mps2 == pytest.approx(cornering_drive_limit(1.0))
     plan = p.plan(PlannerState(s_m=100.0, n_m=0.0, xi_rad=0.0, vx_mps=15.0, vy_mps=0.0, yaw_rate_radps=15.0 / 80.0))
     assert plan.success
-    m = p.approximation_margin
     ax, ay = plan.ax_mps2, plan.ay_mps2
     vx = plan.vx_mps[: len(ax)]  # each interval's limits are at its start speed
-    bound = traction_bound(m * p.approximation.ax_max(vx), ay, p.drive_lateral_mps2)
+    # the drive semi-axis: the margin times a_X^max(v), capped by the car's drive at speed
+    bound = traction_bound(p.grip_limits.ax_max(vx), ay, p.drive_lateral_mps2)
     assert np.all(ax <= bound + 0.02)
     # and the bound binds: the plan accelerates as hard as the ellipse lets it somewhere
     assert np.max(ax - bound) > -0.05

@@ -217,18 +217,18 @@ class DoubleIntegratorPlanner(FrenetMPC):
         a, m = self._given_approximation, self.approximation_margin
         vx = x[3]
         ax, ay, apsi = u[0] / limits[0], u[1] / limits[0], u[2] / limits[0]
+        # a_X^max(v) and the car's drive at speed as one smooth bound (speed_profile.smooth_min), in
+        # physical units: min(mu-scaled margin a_X^max(v), a_0 - k v^2)
+        drive = smooth_min(limits[0] * m * a.ax_max(vx), limits[2] - limits[3] * vx * vx, sqrt=ca.sqrt)
         cons = [
             ((ax / (m * a.alpha_mps2)) ** 2 + (ay / (m * a.beta_mps2)) ** 2, -ca.inf, 1.0),
             (ax - m * a.ax_min(vx), 0.0, ca.inf),
-            # a_X^max(v) and the car's drive at speed as one smooth row (speed_profile.smooth_min),
-            # in physical units: u[0] <= min(mu-scaled margin a_X^max(v), a_0 - k v^2)
-            (u[0] - smooth_min(limits[0] * m * a.ax_max(vx), limits[2] - limits[3] * vx * vx, sqrt=ca.sqrt),
-             -ca.inf, 0.0),
+            (u[0] - drive, -ca.inf, 0.0),
         ]
         for row, bi in zip(a.A, a.b, strict=True):
             cons.append((row[0] * ax + row[1] * ay + row[2] * apsi, -ca.inf, m * bi))
         if not math.isinf(self.drive_lateral_mps2):  # the traction ellipse (module doc)
-            traction = ax * ca.fabs(ax) / (m * a.ax_max(vx)) ** 2 + (u[1] / limits[1]) ** 2
+            traction = u[0] * ca.fabs(u[0]) / drive**2 + (u[1] / limits[1]) ** 2
             cons.append((traction, -ca.inf, 1.0))
         return cons
 
