@@ -30,6 +30,7 @@ speed profile on it (:mod:`core.speed_profile`).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import casadi as ca
@@ -134,16 +135,28 @@ def line_geometry(x_m, y_m):
     return u[:-1], psi, kappa, float(u[-1])
 
 
+def limits_summary(limits: GripLimits) -> dict:
+    """The car's limits a profile was computed under, JSON-ready (the approximation is the line's own
+    summary's ``mu`` and the caller's file): braking (m/s^2), the straight-line drive at speed
+    ``[a_0 m/s^2, k 1/m]`` or None, the drive-while-cornering limit (m/s^2) or None, the top speed (m/s)."""
+    return {"braking_mps2": limits.braking_mps2,
+            "drive_curve": None if limits.drive_curve is None else list(limits.drive_curve),
+            "drive_lateral_mps2": None if math.isinf(limits.drive_lateral_mps2) else limits.drive_lateral_mps2,
+            "v_max_mps": limits.v_max_mps}
+
+
 def offset_line(track: Track, n_m, limits: GripLimits, method: str, info: dict | None = None) -> RaceLine:
     """The :class:`RaceLine` of offsets ``n_m`` (m, at each centreline sample) with its QSS profile."""
     n = np.asarray(n_m, dtype=float)
     x, y = track.from_frenet(track.s_m, n)
     s, psi, kappa, length = line_geometry(x, y)
     prof: SpeedProfile = qss_speed_profile(s, kappa, length, limits)
+    info = dict(info or {})
+    info["limits"] = limits_summary(limits)
     return RaceLine(track_s_m=np.asarray(track.s_m, dtype=float), n_m=n, s_m=s, x_m=np.asarray(x), y_m=np.asarray(y),
                     psi_rad=psi, kappa_1pm=kappa, v_mps=prof.v_mps, ax_mps2=prof.ax_mps2, ay_mps2=prof.ay_mps2,
                     length_m=length, lap_time_s=prof.lap_time_s, method=method, mu=limits.approximation.mu,
-                    info=dict(info or {}))
+                    info=info)
 
 
 def centreline(track: Track, limits: GripLimits) -> RaceLine:

@@ -271,6 +271,12 @@ def test_raceline_command_writes_the_tum_csv_and_its_summary(tmp_path, method):
     assert np.max(np.abs(summary["profile"]["ay_mps2"])) <= 0.8 * paper_approximation().beta_mps2 + 1e-9
     if method == "mintime":
         assert summary["info"]["ocp_lap_time_s"] < summary["info"]["mincurv_qss_lap_time_s"]
+    # the summary says which car limits the profile obeyed: the berline's braking and drive at mu 0.8
+    car = berline()
+    limits = summary["info"]["limits"]
+    assert limits["braking_mps2"] == pytest.approx(braking_capability(car, 0.8))
+    assert limits["drive_curve"] == pytest.approx(list(straight_line_drive(car, 0.8)))
+    assert limits["drive_lateral_mps2"] is None
 
 
 def test_raceline_command_rejects_bad_arguments(tmp_path):
