@@ -318,6 +318,10 @@ class RaceLineRequest(_Request):
     )
     margin_m: float = Field(0.15, ge=0.0, le=5.0, description="Kept between the tires and each track edge, m.")
     step_m: float = Field(4.0, ge=1.0, le=20.0, description="Grid step of the minimum-time OCP, m.")
+    drive_curve: bool = Field(
+        True, description="Cap a_X^max by the car's straight-line drive at speed (torque less drag); "
+        "false: the approximation alone, as in the paper."
+    )
 
 
 class CheckRequest(_Request):

@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 from nearlimits.core import ParameterError, VehicleParams
-from nearlimits.core._errors import check_number
+from nearlimits.core._errors import check_mu, check_number
 from nearlimits.core.approximation import ConvexApproximation
 from nearlimits.core.raceline import MARGIN_M, RaceLine, centreline, min_curvature_line
 from nearlimits.core.raceline_mintime import min_time_line
@@ -43,7 +43,9 @@ ENTRY_KINDS = ("raceline", "check")
 class RaceLineInputs:
     """One race-line computation: circuit, vehicle, approximation (unscaled), method, road friction
     ``mu`` (None: the approximation's own), ``margin_m`` kept from each edge (m), the minimum-time
-    OCP's grid ``step_m`` (m) and the track's id in the TrackStore (for the result, may be None)."""
+    OCP's grid ``step_m`` (m), the track's id in the TrackStore (for the result, may be None) and
+    ``drive_curve``: the car's straight-line drive at speed caps a_X^max (False: the approximation
+    alone, as in the paper; ``GripLimits.drive_curve``)."""
 
     track: Track
     vehicle: VehicleParams
@@ -53,6 +55,7 @@ class RaceLineInputs:
     margin_m: float = MARGIN_M
     step_m: float = 4.0
     track_id: str | None = None
+    drive_curve: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.track, Track):
@@ -60,7 +63,9 @@ class RaceLineInputs:
         if self.method not in METHODS:
             raise ParameterError("method", f"must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.mu is not None:
-            check_number("mu", self.mu, 0.05, 2.0)
+            check_mu(self.mu)
+        if not isinstance(self.drive_curve, bool):
+            raise ParameterError("drive_curve", f"must be true or false, got {self.drive_curve!r}")
         check_number("margin_m", self.margin_m, 0.0, 5.0, "m")
         check_number("step_m", self.step_m, 1.0, 20.0, "m")
 
@@ -71,6 +76,8 @@ def compute_line(inputs: RaceLineInputs, ctx: WorkContext | None = None) -> tupl
     report = ctx.progress if ctx is not None else (lambda _f: None)
     mintime = inputs.method == "mintime"
     limits = grip_limits(inputs.approximation, inputs.vehicle, inputs.mu)
+    if not inputs.drive_curve:
+        limits = dataclasses.replace(limits, drive_curve=None)
     report(0.02)
     line = min_curvature_line(inputs.track, inputs.vehicle, limits, margin_m=inputs.margin_m)
     report(0.2 if mintime else 0.8)

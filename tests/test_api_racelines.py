@@ -118,6 +118,8 @@ def test_raceline_request_errors_name_the_field(client):
     assert r.status_code == 422 and "method" in field_errors(r)
     r = client.post("/api/jobs/raceline", json={"mu": 3.0})
     assert r.status_code == 422 and "mu" in field_errors(r)
+    r = client.post("/api/jobs/raceline", json={"drive_curve": "sometimes"})
+    assert r.status_code == 422 and "drive_curve" in field_errors(r)
     r = client.post("/api/jobs/raceline", json={"track": "nowhere"})
     assert r.status_code == 404 and "track" in field_errors(r)
     r = client.get(f"/api/racelines/{'0' * 32}.csv")

@@ -279,6 +279,22 @@ def test_raceline_command_writes_the_tum_csv_and_its_summary(tmp_path, method):
     assert limits["drive_lateral_mps2"] is None
 
 
+def test_raceline_command_without_the_drive_curve_is_the_papers_approximation_alone(tmp_path):
+    """``--no-drive-curve`` drops the car's drive at speed from the limits (the summary says so)
+    and, on Monza's long straights, gives a faster QSS lap than the default."""
+    from typer.testing import CliRunner
+
+    laps = {}
+    for flag in ("--drive-curve", "--no-drive-curve"):
+        out = tmp_path / f"{flag.strip('-')}.csv"
+        res = CliRunner().invoke(_cli_app(), ["raceline", "--track", "Monza", flag, "--out", str(out)])
+        assert res.exit_code == 0, res.output
+        summary = json.loads(out.with_suffix(".json").read_text())
+        laps[flag] = summary["lap_time_s"]
+        assert (summary["info"]["limits"]["drive_curve"] is None) == (flag == "--no-drive-curve")
+    assert laps["--no-drive-curve"] < laps["--drive-curve"] - 0.5  # s: Monza's QSS, 134.14 against 135.09
+
+
 def test_raceline_command_rejects_bad_arguments(tmp_path):
     from typer.testing import CliRunner
 

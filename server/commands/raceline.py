@@ -13,13 +13,15 @@ METHODS = ("mincurv", "mintime")
 
 
 def compute_raceline(track, vehicle, approximation, method: str = "mincurv", mu: float | None = None,
-                     margin_m: float = 0.15, step_m: float = 4.0):
+                     margin_m: float = 0.15, step_m: float = 4.0, drive_curve: bool = True):
     """The race line of ``track`` for ``vehicle`` (``method`` 'mincurv' or 'mintime') on a road of
     friction ``mu`` (None: the approximation's own), with the centreline's QSS lap for comparison:
-    ``services.racelines.compute_line``, the API job's computation."""
+    ``services.racelines.compute_line``, the API job's computation (``drive_curve``: see
+    ``RaceLineInputs``)."""
     from nearlimits.services.racelines import RaceLineInputs, compute_line
 
-    return compute_line(RaceLineInputs(track, vehicle, approximation, method, mu, margin_m, step_m))
+    return compute_line(RaceLineInputs(track, vehicle, approximation, method, mu, margin_m, step_m,
+                                       drive_curve=drive_curve))
 
 
 def write_outputs(out: Path, line, base, track_name: str, vehicle_name: str) -> Path:
@@ -55,6 +57,9 @@ def register(app: typer.Typer) -> None:
             None, help="Road friction coefficient, 0.05 to 1.5 (default: the approximation's, 1)."),
         margin: float = typer.Option(0.15, help="Kept between the tires and each track edge, m (0 to 5)."),
         step: float = typer.Option(4.0, help="Grid step of the minimum-time OCP, m (1 to 20)."),
+        drive_curve: bool = typer.Option(
+            True, help="Cap a_X^max by the car's straight-line drive at speed (torque less drag); "
+                       "--no-drive-curve: the approximation alone, as in the paper."),
         out: Path = typer.Option(..., help="Output TUM traj_race_cl.csv (s_m; x_m; y_m; psi_rad; kappa_radpm; "
                                            "vx_mps; ax_mps2); the JSON summary goes beside it (.json)."),
     ) -> None:
@@ -68,7 +73,7 @@ def register(app: typer.Typer) -> None:
         car = load_vehicle(vehicle, tire)
         trk = load_track(track)
         approx = load_approximation(approximation) if approximation is not None else paper_approximation()
-        line, base = compute_raceline(trk, car, approx, method, mu, margin, step)
+        line, base = compute_raceline(trk, car, approx, method, mu, margin, step, drive_curve)
         json_path = write_outputs(out, line, base, trk.name, car.name)
         extra = ""
         if method == "mintime":

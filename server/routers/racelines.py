@@ -47,6 +47,7 @@ async def raceline(req: schemas.RaceLineRequest, runtime: RuntimeDep, client: Cl
         margin_m=req.margin_m,
         step_m=req.step_m,
         track_id=req.track,
+        drive_curve=req.drive_curve,
     )
     return created(raceline_service.submit(runtime, inputs, client=client, expires_idle=True))
 
