@@ -25,7 +25,12 @@ from zero acceleration to the limit unused, u > 1 asks the impossible. Constrain
   QSS profile: (a_x / B(v))^2 + (a_y / beta)^2 <= 1 while braking (a_x < 0), u = 0 otherwise.
   B(v) = ``core.tracking.braking_capability`` (tires and brake torques, 7.3 m/s^2 for the berline,
   short of the envelope's a_X^min, which the car reaches only while steering) plus the deceleration
-  aerodynamic drag and rolling resistance add at that speed (the asked a_x is the whole car's).
+  aerodynamic drag and rolling resistance add at that speed (the asked a_x is the whole car's);
+- ``drive``: the car's straight-line drive at speed, a_x <= a_0 - k v^2
+  (``core.tracking_calibration.straight_line_drive`` at the road's mu: drive torque or traction
+  less rolling resistance and air drag), u = max(a_x, 0) / (a_0 - k v^2). The approximation's
+  a_X^max is held at its fitted range's top above it (the paper's 3.94 m/s^2 from 40 m/s); the
+  berline gives 2.9 at 70 m/s.
 
 The approximation is taken at the road's friction with ``ConvexApproximation.at_friction(mu)``,
 the one friction rule of nearlimits. Optionally each point is also compared with the convex hull
@@ -48,6 +53,7 @@ from scipy.spatial import ConvexHull, QhullError
 from ._errors import NearLimitsError, ParameterError, check_mu
 from .approximation import ConvexApproximation
 from .tracking import braking_capability
+from .tracking_calibration import straight_line_drive
 from .trajectory_path import (
     MAX_GAP_M,
     MAX_SPEED_MPS,
@@ -71,8 +77,9 @@ _HULL_CACHE: dict = {}
 
 
 def constraint_names(approximation: ConvexApproximation) -> tuple[str, ...]:
-    """Names of the usage columns, in order: ellipse, ax_min, ax_max, polytope[i]..., braking."""
-    return ("ellipse", "ax_min", "ax_max", *(f"polytope[{i}]" for i in range(len(approximation.b))), "braking")
+    """Names of the usage columns, in order: ellipse, ax_min, ax_max, polytope[i]..., braking, drive."""
+    return ("ellipse", "ax_min", "ax_max", *(f"polytope[{i}]" for i in range(len(approximation.b))), "braking",
+            "drive")
 
 
 def resistance_mps2(vehicle: VehicleParams, v_mps) -> np.ndarray:
@@ -87,8 +94,9 @@ def usage_matrix(
 ) -> np.ndarray:
     """(n, C) usage of each constraint (see the module doc) by accelerations (n, 3) at speeds v (m/s).
 
-    ``approximation`` must already be at the road's friction; ``braking_mps2``: the car's
-    straight-line braking from tires and brakes at that friction, m/s^2 (positive).
+    ``approximation`` must already be at the road's friction (its ``mu``, at which the car's drive
+    is taken too); ``braking_mps2``: the car's straight-line braking from tires and brakes at that
+    friction, m/s^2 (positive).
     """
     a = np.asarray(accel, dtype=float).reshape(-1, 3)
     v = np.broadcast_to(np.asarray(v_mps, dtype=float), a.shape[:1])
@@ -102,6 +110,9 @@ def usage_matrix(
     cols.extend(np.maximum(rows, 0.0).T)
     brake = braking_mps2 + resistance_mps2(vehicle, v)
     cols.append(np.where(ax < 0.0, np.hypot(ax / brake, ay / ap.beta_mps2), 0.0))
+    a0, k = straight_line_drive(vehicle, ap.mu)
+    drive = np.maximum(a0 - k * v * v, 1e-6)  # beyond the car's top speed any drive is too much
+    cols.append(np.maximum(ax, 0.0) / drive)
     return np.column_stack(cols)
 
 

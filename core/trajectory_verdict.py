@@ -21,6 +21,7 @@ from ._errors import ParameterError, check_mu, check_number
 from .approximation import ConvexApproximation
 from .speed_profile import GripLimits, qss_speed_profile
 from .tracking import braking_capability
+from .tracking_calibration import straight_line_drive
 from .trajectory_check import FastCheck, Trajectory, fast_check
 from .trajectory_drive import DriveCheck, drive_trajectory
 from .vehicle import VehicleParams
@@ -258,14 +259,17 @@ def qss_trajectory(
     smoothing_m: float | None = None,
 ) -> Trajectory:
     """A closed line (points in m) with the QSS speed profile (``core.speed_profile``) of ``share`` of the
-    approximation at friction mu (every bound and the car's braking scaled by share), computed on the
-    line's own smoothed arc length and curvature, so the check reads the same geometry the profile used."""
+    approximation at friction mu (every bound, the car's braking and its drive at speed scaled by
+    share), computed on the line's own smoothed arc length and curvature, so the check reads the same
+    geometry the profile used."""
     share = check_number("share", share, 0.1, 1.0)
     mu = check_mu(mu)
     opts = {} if smoothing_m is None else {"smoothing_m": smoothing_m}
     x, y = np.asarray(x_m, float), np.asarray(y_m, float)
     line = Trajectory.from_path(x, y, v_mps=np.full(x.shape, 10.0), closed=True, **opts)
-    limits = GripLimits(approximation.at_friction(mu * share), share * braking_capability(vehicle, mu))
+    a0, k = straight_line_drive(vehicle, mu)
+    limits = GripLimits(approximation.at_friction(mu * share), share * braking_capability(vehicle, mu),
+                        drive_curve=(share * a0, share * k))
     prof = qss_speed_profile(line.s_m, line.kappa_1pm, line.length_m, limits)
     # the smoothed points, interpolated exactly: the same geometry again, not smoothed twice
     return Trajectory.from_path(line.x_m, line.y_m, v_mps=prof.v_mps, closed=True, smoothing_m=0.0)

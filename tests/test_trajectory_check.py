@@ -19,7 +19,8 @@ from nearlimits.core.closed_loop import drive
 from nearlimits.core.raceline import centreline
 from nearlimits.core.speed_profile import GripLimits
 from nearlimits.core.tracking import braking_capability
-from nearlimits.core.trajectory_check import Trajectory, fast_check, resistance_mps2, usage_matrix
+from nearlimits.core.tracking_calibration import straight_line_drive
+from nearlimits.core.trajectory_check import Trajectory, constraint_names, fast_check, resistance_mps2, usage_matrix
 from nearlimits.core.trajectory_verdict import check_trajectory
 from nearlimits.server.commands import check as check_command
 from nearlimits.storage import load_track
@@ -37,8 +38,10 @@ def spielberg():
 
 @pytest.fixture(scope="module")
 def qss_line(spielberg):
-    """Spielberg's centreline with the QSS profile of 0.85 of every limit (approximation and braking)."""
-    limits = GripLimits(AP.at_friction(0.85), 0.85 * braking_capability(VEH, 1.0))
+    """Spielberg's centreline with the QSS profile of 0.85 of every limit (approximation, braking, the
+    car's drive at speed)."""
+    a0, k = straight_line_drive(VEH, 1.0)
+    limits = GripLimits(AP.at_friction(0.85), 0.85 * braking_capability(VEH, 1.0), drive_curve=(0.85 * a0, 0.85 * k))
     return centreline(spielberg, limits)
 
 
@@ -75,10 +78,15 @@ def test_geometry_and_gauge_of_a_circle():
     # the gauge: on the boundary of each constraint the usage is 1, and it is homogeneous of degree 1
     v = 20.0
     brake = braking_capability(VEH, 1.0) + float(resistance_mps2(VEH, v))
-    on_edges = np.array([[AP.alpha_mps2, 0, 0], [AP.ax_max(v), 0, 0], [AP.ax_min(v), 0, 0], [-brake, 0, 0]])
+    a0, k = straight_line_drive(VEH, 1.0)
+    drive = a0 - k * v * v  # the car's full drive at 20 m/s (4.09 m/s^2, below the paper's a_X^max 4.12)
+    on_edges = np.array([[AP.alpha_mps2, 0, 0], [AP.ax_max(v), 0, 0], [AP.ax_min(v), 0, 0], [-brake, 0, 0],
+                         [drive, 0, 0]])
     m = usage_matrix(on_edges, v, AP, braking_capability(VEH, 1.0), VEH)
+    names = constraint_names(AP)
     assert m[0, 0] == pytest.approx(1.0) and m[1, 2] == pytest.approx(1.0)
-    assert m[2, 1] == pytest.approx(1.0) and m[3, -1] == pytest.approx(1.0)
+    assert m[2, 1] == pytest.approx(1.0) and m[3, names.index("braking")] == pytest.approx(1.0)
+    assert m[4, names.index("drive")] == pytest.approx(1.0) and m[1, names.index("drive")] > 1.0
     a = np.array([[-3.0, 5.0, 1.2]])
     np.testing.assert_allclose(usage_matrix(1.7 * a, v, AP, 7.0, VEH), 1.7 * usage_matrix(a, v, AP, 7.0, VEH))
 
@@ -155,10 +163,28 @@ def test_braking_beyond_the_car_fails_on_braking_not_cornering():
     assert not rep.feasible
     assert {g["constraint"] for g in rep.fast.segments} == {"braking"}
     assert rep.worst_point["constraint"] == "braking"
-    assert rep.fast.usage_by_constraint[:, :-1].max() < 1.0  # ellipse, a_X bounds, polytope all inside
+    others = [i for i, name in enumerate(rep.fast.names) if name != "braking"]
+    assert rep.fast.usage_by_constraint[:, others].max() < 1.0  # ellipse, a_X bounds, polytope, drive inside
     (seg,) = rep.fast.segments
     assert 45.0 <= seg["start_s_m"] and seg["end_s_m"] <= 150.0
     assert check_trajectory(_braking_straight(6.5), VEH, AP, 1.0, simulate=False).feasible
+
+
+def test_accelerating_beyond_the_cars_drive_at_speed_fails_on_drive_only():
+    """3.6 m/s^2 from 55 to 70 m/s on a straight is inside the approximation (a_X^max held at its
+    40 m/s value, 3.94 m/s^2) but beyond the berline's drive against its drag there (3.4 to 2.9):
+    it fails on the car's drive and on nothing else; 2.5 m/s^2 passes."""
+    def straight(accel):
+        s = np.arange(0.0, 600.0, 1.0)
+        v = np.sqrt(np.clip(55.0**2 + 2.0 * accel * s, 55.0**2, 70.0**2))
+        return Trajectory.from_path(s, 0.0 * s, v_mps=v, closed=False)
+
+    rep = check_trajectory(straight(3.6), VEH, AP, 1.0, simulate=False)
+    assert not rep.feasible and rep.worst_point["constraint"] == "drive"
+    assert {g["constraint"] for g in rep.fast.segments} == {"drive"}
+    others = [i for i, name in enumerate(rep.fast.names) if name != "drive"]
+    assert rep.fast.usage_by_constraint[:, others].max() < 1.0
+    assert check_trajectory(straight(2.5), VEH, AP, 1.0, simulate=False).feasible
 
 
 def test_lower_friction_fails_the_dry_profile(qss_line):
