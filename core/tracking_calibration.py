@@ -77,7 +77,7 @@ def straight_line_drive(vehicle: VehicleParams, mu: float = 1.0) -> tuple[float,
     resistance, less the air drag 0.5 rho C_d A v^2, all over the mass plus the four wheels' inertia
     (I_w / r_w^2 each, spun up with the car). This is the engine's side of a_X^max(v): a convex
     approximation's polynomial is fitted over its speed range (the paper's over 5-40 m/s) and,
-    extrapolated to a fast circuit's 60-85 m/s, asks 1-1.3 m/s^2 more than the berline's drive
+    extrapolated to a fast circuit's 60-85 m/s, asks 0.5-1.2 m/s^2 more than the berline's drive
     gives against its drag.
     """
     m, g = vehicle.mass_kg, GRAVITY_MPS2

@@ -43,9 +43,10 @@ Consistency with the car (documented choices):
   a_0 - k v^2 (``core.tracking_calibration.straight_line_drive`` at mu: the drive torque less rolling
   resistance and air drag), in the NLP, the viability profiles and the race line's speed profile
   alike, as ``straight_braking_mps2`` bounds it from below. The approximation's a_X^max(v) is a
-  polynomial fitted over its speed range (the paper's, 4.3 - 0.009 v, over 5-40 m/s): at 60-85 m/s
-  it asks 3.5-3.6 m/s^2 of a berline that gives 2.2-2.9 there, so plans and the race line's speed
-  profile were faster on every straight than the car. False: the approximation alone (the paper).
+  polynomial fitted over its speed range (the paper's, 4.3 - 0.009 v, over 5-40 m/s): at 60-85 m/s,
+  times the margin, it asks 3.6-3.4 m/s^2 of a berline that gives 3.3-2.3 there, so plans and the
+  race line's speed profile were faster on the straights than the car. False: the approximation
+  alone (the paper).
 - ``drive_lateral_mps2`` (default inf: none; ``core.tracking.cornering_drive_limit(mu)`` is the
   plant's, 8.34 m/s^2 at mu = 1) bounds the drive while cornering: a_x |a_x| <= a_X^max(v)^2
   (1 - (a_y / a_d)^2), in the NLP and in the race line's speed profile alike. The plant's
