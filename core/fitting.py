@@ -343,7 +343,7 @@ def ggv_csv(approx: ConvexApproximation, speeds_mps: Sequence[float] | None = No
     limits acceleration separately (ax_max_machines.csv, see :func:`ax_max_machines_csv`), so
     ax_max is the tire-limited braking bound min(alpha, -a_X^min(v)) and ay_max = beta. Outside the
     fitted speed range the polynomials are held at their end values (no extrapolation).
-    Default speeds: 0 to the top of the fitted range in steps of 2.5 m/s.
+    Default speeds: 0 to 90 m/s (``TUM_TABLE_TOP_MPS``) in steps of 2.5 m/s.
     """
     speeds = _speeds(approx, speeds_mps)
     lines = ["# v_mps, ax_max_mps2, ay_max_mps2"]
@@ -355,19 +355,44 @@ def ggv_csv(approx: ConvexApproximation, speeds_mps: Sequence[float] | None = No
     return "\n".join(lines) + "\n"
 
 
-def ax_max_machines_csv(approx: ConvexApproximation, speeds_mps: Sequence[float] | None = None) -> str:
-    """TUM's ax_max_machines.csv companion: ``# v_mps, ax_max_machines_mps2`` from a_X^max(v)."""
+def ax_max_machines_csv(approx: ConvexApproximation, speeds_mps: Sequence[float] | None = None,
+                        vehicle: VehicleParams | None = None) -> str:
+    """TUM's ax_max_machines.csv companion: ``# v_mps, ax_max_machines_mps2``.
+
+    TUM's velocity profile takes the lower of the tires' and the machines' acceleration and then
+    subtracts the air drag itself (dragcoeff v^2 / m_veh). Without ``vehicle`` the rows are
+    a_X^max(v), held inside the fitted range: the whole car's acceleration, whose drag over that
+    range TUM then counts a second time. With ``vehicle`` they are what TUM asks for, the machine's
+    own limit: a_0 of ``core.tracking_calibration.straight_line_drive`` at the approximation's mu
+    (drive torque or traction, less rolling resistance). A second comment line then gives the
+    ``mass`` and ``dragcoeff`` (kg/m) for TUM's veh_params that make TUM's full drive a_0 - k v^2,
+    as nearlimits' (k = 0.5 rho C_d A over the mass plus the wheels' inertia).
+    """
     speeds = _speeds(approx, speeds_mps)
     lo, hi = approx.v_range_mps
     lines = ["# v_mps, ax_max_machines_mps2"]
-    for v in speeds:
-        lines.append(f"{v:.2f}, {float(approx.ax_max(min(max(v, lo), hi))):.4f}")
+    if vehicle is None:
+        rows = [float(approx.ax_max(min(max(v, lo), hi))) for v in speeds]
+    else:
+        from .tracking_calibration import straight_line_drive  # the tracking stack loads on this path only
+
+        a0, k = straight_line_drive(vehicle, approx.mu)
+        lines.append(f"# {vehicle.name}: machine limit without air drag; TUM veh_params mass {vehicle.mass_kg:.1f} kg, "
+                     f"dragcoeff {k * vehicle.mass_kg:.4f} kg/m")
+        rows = [a0] * len(speeds)
+    lines.extend(f"{v:.2f}, {a:.4f}" for v, a in zip(speeds, rows, strict=True))
     return "\n".join(lines) + "\n"
+
+
+TUM_TABLE_TOP_MPS = 90.0
+"""Default top speed of the TUM tables, m/s: TUM's tools refuse a table that stops below the car's
+v_max, and 90 m/s is the top speed of nearlimits' own speed profiles (``GripLimits.v_max_mps``)."""
 
 
 def _speeds(approx, speeds_mps):
     if speeds_mps is None:
-        return [float(v) for v in np.arange(0.0, approx.v_range_mps[1] + 1e-9, 2.5)]
+        top = max(approx.v_range_mps[1], TUM_TABLE_TOP_MPS)
+        return [float(v) for v in np.arange(0.0, top + 1e-9, 2.5)]
     speeds = [float(v) for v in speeds_mps]
     if not speeds or any(not math.isfinite(v) or v < 0 or v > 150 for v in speeds):
         raise ParameterError("speeds_mps", "must be a non-empty list of speeds in [0, 150] m/s")

@@ -65,15 +65,21 @@ def write_ggv(approx: ConvexApproximation, path: str | os.PathLike) -> Path:
     return write_text(path, ggv_csv(approx))
 
 
-def write_ax_max_machines(approx: ConvexApproximation, path: str | os.PathLike) -> Path:
-    """TUM ``ax_max_machines.csv`` (``# v_mps, ax_max_machines_mps2``, the drive limit a_X^max(v))."""
-    return write_text(path, ax_max_machines_csv(approx))
+def write_ax_max_machines(approx: ConvexApproximation, path: str | os.PathLike, vehicle=None) -> Path:
+    """TUM ``ax_max_machines.csv`` (``# v_mps, ax_max_machines_mps2``): a_X^max(v), or with a
+    ``vehicle`` its machine limit without air drag (``core.fitting.ax_max_machines_csv``)."""
+    return write_text(path, ax_max_machines_csv(approx, vehicle=vehicle))
 
 
-def export(approx: ConvexApproximation, fmt: str, out: str | os.PathLike) -> list[Path]:
-    """Write ``approx`` in format ``fmt`` (one of :data:`FORMATS`) to ``out``; the paths written."""
+def export(approx: ConvexApproximation, fmt: str, out: str | os.PathLike, vehicle=None) -> list[Path]:
+    """Write ``approx`` in format ``fmt`` (one of :data:`FORMATS`) to ``out``; the paths written.
+    ``vehicle`` (a VehicleParams) is used by ``ax-max`` only, and refused with any other format."""
     writers = {"casadi": write_casadi, "json": write_constraint_json, "ggv": write_ggv, "ax-max": write_ax_max_machines}
+    if vehicle is not None and fmt != "ax-max":
+        raise ParameterError("vehicle", f"is used by the ax-max format only, got it with {fmt!r}")
     try:
+        if fmt == "ax-max":
+            return [write_ax_max_machines(approx, out, vehicle)]
         if fmt == "c":
             return list(write_c(approx, out))
         if fmt not in writers:

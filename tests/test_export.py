@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import typer
 
-from nearlimits.core import NearLimitsError, paper_approximation
+from nearlimits.core import NearLimitsError, ParameterError, berline, paper_approximation
 from nearlimits.core.approximation_export import (
     approximation_from_constraint_json,
     constraint_function,
@@ -22,6 +22,7 @@ from nearlimits.core.approximation_export import (
     constraint_values,
     row_names,
 )
+from nearlimits.core.tracking_calibration import straight_line_drive
 from nearlimits.storage import data_path, load_approximation
 from nearlimits.storage.exports import (
     constraint_schema,
@@ -184,6 +185,25 @@ def test_tum_csv_files(approx, tmp_path):
     assert table[20.0] == pytest.approx(float(approx.ax_max(20.0)), abs=1e-4)
     # The drive limit falls with speed (drag), and stays below the braking magnitude.
     assert table[35.0] < table[10.0] < -float(approx.ax_min(10.0))
+    assert max(table) == 90.0 and table[90.0] == pytest.approx(float(approx.ax_max(approx.v_range_mps[1])), abs=1e-4)
+
+
+def test_tum_machines_with_a_vehicle_is_its_drive_without_drag(approx, tmp_path):
+    """TUM subtracts the drag itself (dragcoeff v^2 / m_veh): with a vehicle the machines table is
+    the car's drive without it, and the mass and dragcoeff it names give back nearlimits' full
+    drive a_0 - k v^2 at every speed; any other format refuses the vehicle."""
+    car = berline()
+    lines = write_ax_max_machines(approx, tmp_path / "m.csv", car).read_text().splitlines()
+    assert lines[0] == "# v_mps, ax_max_machines_mps2" and "dragcoeff" in lines[1]
+    mass = float(lines[1].split("mass ")[1].split(" kg")[0])
+    dragcoeff = float(lines[1].split("dragcoeff ")[1].split(" kg/m")[0])
+    table = np.array([[float(x) for x in line.split(",")] for line in lines[2:]])
+    a0, k = straight_line_drive(car, approx.mu)
+    np.testing.assert_allclose(table[:, 1], a0, atol=1e-4)
+    v = table[:, 0]
+    np.testing.assert_allclose(table[:, 1] - dragcoeff * v**2 / mass, a0 - k * v**2, atol=2e-3)
+    with pytest.raises(ParameterError, match="vehicle"):
+        export(approx, "ggv", tmp_path / "g.csv", car)
 
 
 def test_example_ocp_brakes_into_the_corner_at_the_approximations_limit(tmp_path):
@@ -238,6 +258,7 @@ def test_cli_export_writes_each_format(tmp_path, capsys, fmt, name):
         (["--approximation", "paper", "--format", "acados"], "format"),
         (["--approximation", "/nonexistent/a.json", "--format", "json"], "does not exist"),
         (["--approximation", "paper", "--format", "c"], "a .c file"),
+        (["--approximation", "paper", "--format", "json", "--vehicle", "berline"], "ax-max format only"),
     ],
 )
 def test_cli_export_errors_are_one_line(tmp_path, capsys, args, words):

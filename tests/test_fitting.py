@@ -124,7 +124,8 @@ def test_ggv_export_in_tum_format(fit):
     lines = text.strip().splitlines()
     assert lines[0] == "# v_mps, ax_max_mps2, ay_max_mps2"
     rows = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
-    assert rows[0, 0] == 0.0 and rows[-1, 0] == pytest.approx(fit.approximation.v_range_mps[1])
+    # the table reaches 90 m/s (TUM refuses one below the car's v_max), held beyond the fitted range
+    assert rows[0, 0] == 0.0 and rows[-1, 0] == pytest.approx(90.0)
     ap = fit.approximation
     for v, ax, ay in rows:
         vc = min(max(v, ap.v_range_mps[0]), ap.v_range_mps[1])

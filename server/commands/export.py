@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from .options import VEHICLE_HELP
+
 FORMAT_HELP = (
     "casadi: serialized CasADi Function h(v_x, a_x, a_y, a_psi) (casadi.Function.load); "
     "c: generated C source NAME.c plus header NAME.h; json: ellipse/halfspace data (schema in "
@@ -21,18 +23,22 @@ def register(app: typer.Typer) -> None:
         ),
         fmt: str = typer.Option(..., "--format", help=FORMAT_HELP),
         out: Path = typer.Option(..., help="Output file (for c: NAME.c, its NAME.h beside it)."),
+        vehicle: str | None = typer.Option(
+            None, help="ax-max only: write the car's machine limit without air drag (what TUM's velocity profile "
+                       "expects; it subtracts the drag itself) instead of a_X^max(v). " + VEHICLE_HELP),
     ) -> None:
         """Export the convex approximation as a constraint h <= 0 for another planner."""
         from nearlimits.core import ParameterError, paper_approximation
         from nearlimits.core.approximation_export import row_names
-        from nearlimits.storage import load_approximation
+        from nearlimits.storage import load_approximation, load_vehicle
         from nearlimits.storage.exports import FORMATS
         from nearlimits.storage.exports import export as write
 
         if fmt not in FORMATS:
             raise ParameterError("format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
         approx = paper_approximation() if approximation == "paper" else load_approximation(approximation)
-        paths = write(approx, fmt, out)
+        car = load_vehicle(vehicle, None) if vehicle is not None else None
+        paths = write(approx, fmt, out, car)
         rows = len(row_names(approx))
         typer.echo(
             f"wrote {', '.join(str(p) for p in paths)}: {fmt}, {rows} constraint rows "
