@@ -14,7 +14,6 @@ run, one after the other, on a machine with nothing else running.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 from nearlimits.core.approximation import paper_approximation
@@ -30,7 +29,7 @@ CIRCUITS = ("Spielberg", "Budapest", "Zandvoort", "Monza", "Silverstone", "Suzuk
 def row(name: str, drive_curve: bool) -> str:
     car = berline()
     with_car = grip_limits(paper_approximation(), car, 1.0)
-    paper_only = dataclasses.replace(with_car, drive_curve=None)
+    paper_only = grip_limits(paper_approximation(), car, 1.0, drive_curve=False)
     limits = with_car if drive_curve else paper_only
     track = load_track(name)
     centre = centreline(track, limits).lap_time_s

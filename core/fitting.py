@@ -40,6 +40,7 @@ from ._errors import ParameterError
 from .approximation import ConvexApproximation, paper_approximation
 from .envelope import EnvelopeSamples
 from .geometry import boundary_2d, convex_hull_3d, hull_contains
+from .tracking_calibration import straight_line_drive
 from .vehicle import VehicleParams
 
 PAPER_ROWS = (
@@ -374,8 +375,6 @@ def ax_max_machines_csv(approx: ConvexApproximation, speeds_mps: Sequence[float]
     if vehicle is None:
         rows = [float(approx.ax_max(min(max(v, lo), hi))) for v in speeds]
     else:
-        from .tracking_calibration import straight_line_drive  # the tracking stack loads on this path only
-
         a0, k = straight_line_drive(vehicle, approx.mu)
         lines.append(f"# {vehicle.name}: machine limit without air drag; TUM veh_params mass {vehicle.mass_kg:.1f} kg, "
                      f"dragcoeff {k * vehicle.mass_kg:.4f} kg/m")

@@ -44,7 +44,7 @@ from scipy.interpolate import CubicSpline
 
 from ._errors import NearLimitsError, ParameterError, check_number
 from .raceline import MARGIN_M, RaceLine, line_half_width, min_curvature_line, offset_line
-from .speed_profile import GripLimits, smooth_min
+from .speed_profile import GripLimits
 from .track import Track
 from .vehicle import VehicleParams
 
@@ -88,14 +88,6 @@ def _interval_function(substeps: int) -> ca.Function:
     return ca.Function("interval", [x, u, kap, h], [z[:5], z[5], ca.vertcat(*offsets[:-1])])
 
 
-def _drive_bound(limits: GripLimits, vx):
-    """``limits.ax_max`` as a CasADi expression of the speed: one smooth row (``smooth_min``)."""
-    if limits.drive_curve is None:
-        return limits.approximation.ax_max(vx)
-    a0, k = limits.drive_curve
-    return smooth_min(limits.approximation.ax_max(vx), a0 - k * vx * vx, sqrt=ca.sqrt)
-
-
 def _path_constraints(limits: GripLimits) -> tuple[ca.Function, list[float], list[float]]:
     """g(x, u) with its bounds: the approximation, the braking ellipse, the car's straight-line drive
     at speed (``limits.drive_curve``, where given) and the side-slip limit."""
@@ -106,7 +98,7 @@ def _path_constraints(limits: GripLimits) -> tuple[ca.Function, list[float], lis
     ax, ay, apsi = u[0], u[1], u[2]
     g = [(ax / a.alpha_mps2) ** 2 + (ay / a.beta_mps2) ** 2,
          (ca.fmax(0.0, -ax) / limits.braking_mps2) ** 2 + (ay / a.beta_mps2) ** 2,
-         ax - a.ax_min(vx), ax - _drive_bound(limits, vx), vy - VY_RATIO_MAX * vx, -vy - VY_RATIO_MAX * vx]
+         ax - a.ax_min(vx), ax - limits.ax_max(vx, sqrt=ca.sqrt), vy - VY_RATIO_MAX * vx, -vy - VY_RATIO_MAX * vx]
     lo = [-ca.inf, -ca.inf, 0.0, -ca.inf, -ca.inf, -ca.inf]
     hi = [1.0, 1.0, ca.inf, 0.0, 0.0, 0.0]
     for row, bi in zip(a.A, a.b, strict=True):

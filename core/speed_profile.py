@@ -98,14 +98,15 @@ class GripLimits:
             check_number("drive_curve k", k, 0.0, 0.1, "1/m")
             object.__setattr__(self, "drive_curve", (a0, k))
 
-    def ax_max(self, v_mps):
+    def ax_max(self, v_mps, sqrt=np.sqrt):
         """a_X^max at speed v (m/s), m/s^2: the approximation's, capped by the car's straight-line
-        drive where ``drive_curve`` is given (:func:`smooth_min`; floats and numpy arrays)."""
+        drive where ``drive_curve`` is given (:func:`smooth_min`). Floats and numpy arrays, or CasADi
+        symbols with ``sqrt=ca.sqrt`` (the minimum-time OCP's row)."""
         top = self.approximation.ax_max(v_mps)
         if self.drive_curve is None:
             return top
         a0, k = self.drive_curve
-        return smooth_min(top, a0 - k * np.square(v_mps))
+        return smooth_min(top, a0 - k * v_mps * v_mps, sqrt=sqrt)
 
 
 def smooth_min(a, b, width=DRIVE_BLEND_MPS2, sqrt=np.sqrt):
@@ -121,17 +122,18 @@ def smooth_min(a, b, width=DRIVE_BLEND_MPS2, sqrt=np.sqrt):
 
 
 def grip_limits(approximation: ConvexApproximation, vehicle: VehicleParams, mu: float | None = None,
-                v_max_mps: float = 90.0, drive_lateral_mps2: float = math.inf) -> GripLimits:
+                v_max_mps: float = 90.0, drive_lateral_mps2: float = math.inf, drive_curve: bool = True) -> GripLimits:
     """The limits of ``vehicle`` on a road of friction ``mu`` (default: the approximation's own):
-    the approximation scaled by ``at_friction(mu)``, the straight-line braking and drive at that mu
-    (``drive_lateral_mps2``: see :class:`GripLimits`)."""
+    the approximation scaled by ``at_friction(mu)``, the straight-line braking and (``drive_curve``;
+    False: the approximation alone, as in the paper) drive at that mu (``drive_lateral_mps2``: see
+    :class:`GripLimits`)."""
     if not isinstance(vehicle, VehicleParams):
         raise ParameterError("vehicle", f"must be a VehicleParams, got {type(vehicle).__name__}")
     if not isinstance(approximation, ConvexApproximation):
         raise ParameterError("approximation", f"must be a ConvexApproximation, got {type(approximation).__name__}")
     mu = approximation.mu if mu is None else check_mu(mu)
     return GripLimits(approximation.at_friction(mu), braking_capability(vehicle, mu), v_max_mps, drive_lateral_mps2,
-                      straight_line_drive(vehicle, mu))
+                      straight_line_drive(vehicle, mu) if drive_curve else None)
 
 
 def traction_bound(ax_max_mps2, ay_mps2, drive_lateral_mps2: float):

@@ -75,9 +75,7 @@ def compute_line(inputs: RaceLineInputs, ctx: WorkContext | None = None) -> tupl
     progress after each stage and stops the work between stages when cancelled."""
     report = ctx.progress if ctx is not None else (lambda _f: None)
     mintime = inputs.method == "mintime"
-    limits = grip_limits(inputs.approximation, inputs.vehicle, inputs.mu)
-    if not inputs.drive_curve:
-        limits = dataclasses.replace(limits, drive_curve=None)
+    limits = grip_limits(inputs.approximation, inputs.vehicle, inputs.mu, drive_curve=inputs.drive_curve)
     report(0.02)
     line = min_curvature_line(inputs.track, inputs.vehicle, limits, margin_m=inputs.margin_m)
     report(0.2 if mintime else 0.8)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 
@@ -127,7 +126,7 @@ def test_a_long_straight_accelerates_at_the_cars_drive_not_the_extrapolated_poly
     approx = paper_approximation()
     with_car = grip_limits(approx, car)
     assert with_car.drive_curve == straight_line_drive(car)
-    paper_only = dataclasses.replace(with_car, drive_curve=None)
+    paper_only = grip_limits(approx, car, drive_curve=False)
     s, kappa, length = stadium(straight_m=1000.0)
     fast, slow = (qss_speed_profile(s, kappa, length, lim) for lim in (paper_only, with_car))
     # from the corner's exit to the last sample before braking begins
